@@ -1,1 +1,20 @@
-//! Placeholder.
+//! The export SDK: implement [`FmuModel`] for a physical model, call
+//! [`export_fmu!`] in its cdylib, and [`package`] turns the built library into a
+//! standard FMI 2.0 Co-Simulation `.fmu`.
+//!
+//! `unsafe` lives in one module, [`glue`], at the C boundary; everything a model writes
+//! is safe Rust.
+
+mod model;
+pub use model::*;
+
+#[doc(hidden)]
+pub mod glue;
+
+mod describe;
+pub use describe::{guid_of, model_description};
+
+pub mod package;
+
+pub use fmi2_sys;
+pub use model_description;
