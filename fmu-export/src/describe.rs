@@ -4,7 +4,7 @@ use crate::FmuModel;
 use model_description::ModelDescription;
 
 /// The model description of `M`.
-pub fn model_description<M: FmuModel>() -> ModelDescription {
+pub fn describe<M: FmuModel>() -> ModelDescription {
     todo!()
 }
 

@@ -12,7 +12,7 @@ pub use model::*;
 pub mod glue;
 
 mod describe;
-pub use describe::{guid_of, model_description};
+pub use describe::{describe, guid_of};
 
 pub mod package;
 
