@@ -190,7 +190,13 @@ impl<M> Default for Declarations<M> {
 }
 
 impl<M> Declarations<M> {
-    fn push(&mut self, name: &'static str, unit: Option<&'static str>, role: Role, accessor: Accessor<M>) -> &mut Variable<M> {
+    fn push(
+        &mut self,
+        name: &'static str,
+        unit: Option<&'static str>,
+        role: Role,
+        accessor: Accessor<M>,
+    ) -> &mut Variable<M> {
         self.vars.push(Variable {
             name,
             description: "",
@@ -206,44 +212,122 @@ impl<M> Declarations<M> {
     }
 
     /// A fixed Real parameter.
-    pub fn parameter(&mut self, name: &'static str, unit: &'static str, get: fn(&M) -> f64, set: fn(&mut M, f64)) -> &mut Variable<M> {
-        self.push(name, unit_opt(unit), Role::Parameter, Accessor::Real(get, Some(set)))
+    pub fn parameter(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        get: fn(&M) -> f64,
+        set: fn(&mut M, f64),
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            unit_opt(unit),
+            Role::Parameter,
+            Accessor::Real(get, Some(set)),
+        )
     }
     /// A tunable Real parameter.
-    pub fn tunable(&mut self, name: &'static str, unit: &'static str, get: fn(&M) -> f64, set: fn(&mut M, f64)) -> &mut Variable<M> {
-        self.push(name, unit_opt(unit), Role::TunableParameter, Accessor::Real(get, Some(set)))
+    pub fn tunable(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        get: fn(&M) -> f64,
+        set: fn(&mut M, f64),
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            unit_opt(unit),
+            Role::TunableParameter,
+            Accessor::Real(get, Some(set)),
+        )
     }
     /// A Real input.
-    pub fn input(&mut self, name: &'static str, unit: &'static str, get: fn(&M) -> f64, set: fn(&mut M, f64)) -> &mut Variable<M> {
-        self.push(name, unit_opt(unit), Role::Input, Accessor::Real(get, Some(set)))
+    pub fn input(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        get: fn(&M) -> f64,
+        set: fn(&mut M, f64),
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            unit_opt(unit),
+            Role::Input,
+            Accessor::Real(get, Some(set)),
+        )
     }
     /// A Real output.
-    pub fn output(&mut self, name: &'static str, unit: &'static str, get: fn(&M) -> f64) -> &mut Variable<M> {
-        self.push(name, unit_opt(unit), Role::Output, Accessor::Real(get, None))
+    pub fn output(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        get: fn(&M) -> f64,
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            unit_opt(unit),
+            Role::Output,
+            Accessor::Real(get, None),
+        )
     }
     /// A Real local (readable, e.g. an element's power or activity, a state).
-    pub fn local(&mut self, name: &'static str, unit: &'static str, get: fn(&M) -> f64) -> &mut Variable<M> {
+    pub fn local(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        get: fn(&M) -> f64,
+    ) -> &mut Variable<M> {
         self.push(name, unit_opt(unit), Role::Local, Accessor::Real(get, None))
     }
     /// A fixed Integer parameter.
-    pub fn integer_parameter(&mut self, name: &'static str, get: fn(&M) -> i32, set: fn(&mut M, i32)) -> &mut Variable<M> {
-        self.push(name, None, Role::Parameter, Accessor::Integer(get, Some(set)))
+    pub fn integer_parameter(
+        &mut self,
+        name: &'static str,
+        get: fn(&M) -> i32,
+        set: fn(&mut M, i32),
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            None,
+            Role::Parameter,
+            Accessor::Integer(get, Some(set)),
+        )
     }
     /// An Integer output.
     pub fn integer_output(&mut self, name: &'static str, get: fn(&M) -> i32) -> &mut Variable<M> {
         self.push(name, None, Role::Output, Accessor::Integer(get, None))
     }
     /// A fixed Boolean parameter (structural switches such as `X.removed`).
-    pub fn boolean_parameter(&mut self, name: &'static str, get: fn(&M) -> bool, set: fn(&mut M, bool)) -> &mut Variable<M> {
-        self.push(name, None, Role::Parameter, Accessor::Boolean(get, Some(set)))
+    pub fn boolean_parameter(
+        &mut self,
+        name: &'static str,
+        get: fn(&M) -> bool,
+        set: fn(&mut M, bool),
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            None,
+            Role::Parameter,
+            Accessor::Boolean(get, Some(set)),
+        )
     }
     /// A Boolean output.
     pub fn boolean_output(&mut self, name: &'static str, get: fn(&M) -> bool) -> &mut Variable<M> {
         self.push(name, None, Role::Output, Accessor::Boolean(get, None))
     }
     /// A fixed String parameter.
-    pub fn string_parameter(&mut self, name: &'static str, get: fn(&M) -> String, set: fn(&mut M, String)) -> &mut Variable<M> {
-        self.push(name, None, Role::Parameter, Accessor::String(get, Some(set)))
+    pub fn string_parameter(
+        &mut self,
+        name: &'static str,
+        get: fn(&M) -> String,
+        set: fn(&mut M, String),
+    ) -> &mut Variable<M> {
+        self.push(
+            name,
+            None,
+            Role::Parameter,
+            Accessor::String(get, Some(set)),
+        )
     }
 }
 
