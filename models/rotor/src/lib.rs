@@ -294,9 +294,11 @@ mod tests {
     use super::*;
 
     fn rotor(removed: [bool; 2]) -> Rotor {
-        let mut m = Rotor::default();
-        m.removed = removed;
-        m.torque = 2.0;
+        let mut m = Rotor {
+            removed,
+            torque: 2.0,
+            ..Rotor::default()
+        };
         m.exit_initialization(0.0).unwrap();
         m
     }
@@ -338,8 +340,10 @@ mod tests {
 
     #[test]
     fn removing_both_elements_is_rejected_with_names() {
-        let mut m = Rotor::default();
-        m.removed = [true, true];
+        let mut m = Rotor {
+            removed: [true, true],
+            ..Rotor::default()
+        };
         let err = m.exit_initialization(0.0).unwrap_err();
         assert!(
             err.message().contains("Rotor\\J") && err.message().contains("Rotor\\B"),
