@@ -102,7 +102,7 @@ macro_rules! fmi2_api {
                             .map_err(|e| ImportError::MissingSymbol {
                                 symbol: $symbol,
                                 library: path.to_owned(),
-                                detail: e.to_string(),
+                                detail: loader_message(path, &e),
                             })?;
                         *symbol
                     }, )*
@@ -210,6 +210,16 @@ pub(crate) unsafe fn c_string(ptr: *const c_char) -> Option<String> {
     }
 }
 
+/// The loader's message without the library path it repeats (the error names it already).
+fn loader_message(path: &Path, error: &libloading::Error) -> String {
+    let message = error.to_string();
+    let prefix = format!("{}: ", path.display());
+    message
+        .strip_prefix(&prefix)
+        .map(str::to_owned)
+        .unwrap_or(message)
+}
+
 #[cfg(unix)]
 fn open_now(path: &Path) -> Result<libloading::Library, ImportError> {
     use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
@@ -219,7 +229,7 @@ fn open_now(path: &Path) -> Result<libloading::Library, ImportError> {
     let library = unsafe { Library::open(Some(path), RTLD_NOW | RTLD_LOCAL) }.map_err(|e| {
         ImportError::LoadLibrary {
             path: path.to_owned(),
-            detail: e.to_string(),
+            detail: loader_message(path, &e),
         }
     })?;
     Ok(library.into())
@@ -230,7 +240,7 @@ fn open_now(path: &Path) -> Result<libloading::Library, ImportError> {
     // SAFETY: loading a library runs its initialisers; that is what importing an FMU means.
     unsafe { libloading::Library::new(path) }.map_err(|e| ImportError::LoadLibrary {
         path: path.to_owned(),
-        detail: e.to_string(),
+        detail: loader_message(path, &e),
     })
 }
 
