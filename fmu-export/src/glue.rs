@@ -325,10 +325,7 @@ type Baked = (Option<String>, Vec<(usize, BakedValue)>);
 
 /// Parses the baked-parameter file: `name = value` lines, `#` comments, and an optional
 /// `guid = {...}` line. Errors name the file and line.
-fn read_baked<M>(
-    path: &Path,
-    vars: &[Variable<M>],
-) -> Result<Baked, String> {
+fn read_baked<M>(path: &Path, vars: &[Variable<M>]) -> Result<Baked, String> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((None, Vec::new())),
