@@ -47,330 +47,78 @@ pub struct VarDecl {
     pub accessor: Accessor<Engine>,
 }
 
+// Rows are written `role, name, unit, description, rw|ro <field path from the model>`;
+// `rw` declares a setter too. The non-expression syntax keeps rustfmt off the table.
 macro_rules! real {
-    ($name:literal, $unit:literal, $role:ident, $desc:literal, |$m:ident| $get:expr) => {
+    ($role:ident, $name:literal, $unit:literal, $desc:literal, ro $($path:tt)+) => {
         VarDecl {
             name: $name,
             unit: $unit,
             role: Role::$role,
             description: $desc,
-            accessor: Accessor::Real(|$m: &Engine| $get, None),
+            accessor: Accessor::Real(|m: &Engine| m.$($path)+, None),
         }
     };
-    ($name:literal, $unit:literal, $role:ident, $desc:literal, |$m:ident| $get:expr, |$s:ident, $v:ident| $set:expr) => {
+    ($role:ident, $name:literal, $unit:literal, $desc:literal, rw $($path:tt)+) => {
         VarDecl {
             name: $name,
             unit: $unit,
             role: Role::$role,
             description: $desc,
-            accessor: Accessor::Real(|$m: &Engine| $get, Some(|$s: &mut Engine, $v: f64| $set)),
+            accessor: Accessor::Real(|m: &Engine| m.$($path)+, Some(|m: &mut Engine, v: f64| m.$($path)+ = v)),
         }
     };
 }
 
 /// Every variable of the engine, in declaration (value-reference) order per base type.
+#[rustfmt::skip]
 pub const VARIABLES: &[VarDecl] = &[
-    real!(
-        "throttle",
-        "",
-        Input,
-        "Driver demand 0..1 (clamped)",
-        |m| m.sim.inputs.throttle,
-        |m, v| m.sim.inputs.throttle = v
-    ),
-    real!(
-        "load_torque",
-        "N.m",
-        Input,
-        "Load torque of the torque-converter pump at the crankshaft",
-        |m| m.sim.inputs.load_torque,
-        |m, v| m.sim.inputs.load_torque = v
-    ),
-    real!("speed", "rad/s", Output, "Crankshaft speed", |m| m
-        .sim
-        .state()[physics::OMEGA]),
-    real!(
-        "torque",
-        "N.m",
-        Output,
-        "Brake torque: indicated minus friction (equals the load in steady state)",
-        |m| m.sim.current().brake_torque
-    ),
-    real!(
-        "fuel_mass",
-        "kg",
-        Output,
-        "Fuel mass used since the start",
-        |m| m.sim.state()[physics::FUEL_MASS]
-    ),
-    real!("fuel_rate", "kg/s", Output, "Fuel mass flow", |m| m
-        .sim
-        .current()
-        .fuel_rate),
-    real!(
-        "power_residual",
-        "W",
-        Output,
-        "Indicated power in minus port power out minus element powers (last internal step)",
-        |m| m.sim.power_residual()
-    ),
-    real!(
-        "J.P",
-        "W",
-        Local,
-        "Power of Engine\\J: rate of crank kinetic energy",
-        |m| m.sim.meter(J).power
-    ),
-    real!(
-        "J.activity",
-        "J",
-        Local,
-        "Activity of Engine\\J: integral of |P|",
-        |m| m.sim.meter(J).activity
-    ),
-    real!(
-        "B.P",
-        "W",
-        Local,
-        "Power of Engine\\B: friction and accessory dissipation",
-        |m| m.sim.meter(B).power
-    ),
-    real!(
-        "B.activity",
-        "J",
-        Local,
-        "Activity of Engine\\B: integral of |P|",
-        |m| m.sim.meter(B).activity
-    ),
-    real!("boost", "Pa", Local, "Boost pressure (gauge)", |m| m
-        .sim
-        .state()[physics::BOOST]),
-    real!(
-        "fuel_per_stroke",
-        "kg",
-        Local,
-        "Delivered fuel per injection (after the injection lag)",
-        |m| m.sim.state()[physics::FUEL]
-    ),
-    real!(
-        "fuel_command",
-        "kg",
-        Local,
-        "Fuel per injection commanded by the controller",
-        |m| m.sim.current().fuel_command
-    ),
-    real!(
-        "fuel_smoke_limit",
-        "kg",
-        Local,
-        "Smoke-limited fuel per injection at the present boost",
-        |m| m.sim.current().fuel_smoke_limit
-    ),
-    real!(
-        "indicated_torque",
-        "N.m",
-        Local,
-        "Indicated (fuel-derived) torque",
-        |m| m.sim.current().indicated_torque
-    ),
-    real!(
-        "friction_torque",
-        "N.m",
-        Local,
-        "Friction plus accessory torque of Engine\\B",
-        |m| m.sim.current().friction_torque
-    ),
-    real!(
-        "indicated_power",
-        "W",
-        Local,
-        "Indicated power entering the crank (the unit's source)",
-        |m| m.sim.current().indicated_power
-    ),
-    real!(
-        "idle_integral",
-        "N.m",
-        Local,
-        "Idle-governor integral state",
-        |m| m.sim.state()[physics::IDLE]
-    ),
-    real!(
-        "J",
-        "kg.m2",
-        Parameter,
-        "Crank, flywheel and damper inertia (S12/S13, C)",
-        |m| m.sim.params.j,
-        |m, v| m.sim.params.j = v
-    ),
-    real!(
-        "B_T0",
-        "N.m",
-        Parameter,
-        "Motoring friction, constant term (S12 analog, C)",
-        |m| m.sim.params.friction_t0,
-        |m, v| m.sim.params.friction_t0 = v
-    ),
-    real!(
-        "B_c1",
-        "N.m.s/rad",
-        Parameter,
-        "Motoring friction, linear term (0.015 N.m/rpm)",
-        |m| m.sim.params.friction_c1,
-        |m, v| m.sim.params.friction_c1 = v
-    ),
-    real!(
-        "B_c2",
-        "kg.m2",
-        Parameter,
-        "Motoring friction, quadratic term in N.m.s2/rad2 (6e-6 N.m/rpm2)",
-        |m| m.sim.params.friction_c2,
-        |m, v| m.sim.params.friction_c2 = v
-    ),
-    real!(
-        "T_acc",
-        "N.m",
-        Parameter,
-        "Accessory drag, part of Engine\\B (C)",
-        |m| m.sim.params.accessory_torque,
-        |m, v| m.sim.params.accessory_torque = v
-    ),
-    real!(
-        "B_omega_s",
-        "rad/s",
-        Parameter,
-        "Smoothing speed of friction through zero",
-        |m| m.sim.params.friction_smoothing_speed,
-        |m, v| m.sim.params.friction_smoothing_speed = v
-    ),
-    real!(
-        "eta_i",
-        "",
-        Parameter,
-        "Indicated efficiency of the Willans line (C)",
-        |m| m.sim.params.indicated_efficiency,
-        |m, v| m.sim.params.indicated_efficiency = v
-    ),
-    real!(
-        "AFR_min",
-        "",
-        Parameter,
-        "Smoke limit: minimum air/fuel ratio (C)",
-        |m| m.sim.params.afr_min,
-        |m, v| m.sim.params.afr_min = v
-    ),
-    real!(
-        "p_boost_max",
-        "Pa",
-        Parameter,
-        "Maximum (wastegate) boost, gauge (C)",
-        |m| m.sim.params.boost_max,
-        |m, v| m.sim.params.boost_max = v
-    ),
-    real!(
-        "tau_turbo",
-        "s",
-        Parameter,
-        "Turbo spool time constant (C)",
-        |m| m.sim.params.tau_turbo,
-        |m, v| m.sim.params.tau_turbo = v
-    ),
-    real!(
-        "fuel_rate_wastegate",
-        "kg/s",
-        Parameter,
-        "Fuel rate at which steady boost reaches p_boost_max (C)",
-        |m| m.sim.params.fuel_rate_wastegate,
-        |m, v| m.sim.params.fuel_rate_wastegate = v
-    ),
-    real!(
-        "injection_lag_cycles",
-        "",
-        Parameter,
-        "Injection/torque-build lag in engine cycles (C)",
-        |m| m.sim.params.injection_lag_cycles,
-        |m, v| m.sim.params.injection_lag_cycles = v
-    ),
-    real!(
-        "injection_lag_max",
-        "s",
-        Parameter,
-        "Cap on the injection lag near standstill",
-        |m| m.sim.params.injection_lag_max,
-        |m, v| m.sim.params.injection_lag_max = v
-    ),
-    real!(
-        "fuel_cut_speed",
-        "rad/s",
-        Parameter,
-        "Speed above high idle where fuel is cut to zero (2900 rpm)",
-        |m| m.sim.params.fuel_cut_speed,
-        |m, v| m.sim.params.fuel_cut_speed = v
-    ),
-    real!(
-        "omega_idle",
-        "rad/s",
-        Parameter,
-        "Low-idle set point (700 rpm)",
-        |m| m.sim.params.omega_idle,
-        |m, v| m.sim.params.omega_idle = v
-    ),
-    real!(
-        "idle_kp",
-        "N.m.s/rad",
-        Parameter,
-        "Idle governor proportional gain",
-        |m| m.sim.params.idle_kp,
-        |m, v| m.sim.params.idle_kp = v
-    ),
-    real!(
-        "idle_ki",
-        "N.m/rad",
-        Parameter,
-        "Idle governor integral gain",
-        |m| m.sim.params.idle_ki,
-        |m, v| m.sim.params.idle_ki = v
-    ),
-    real!(
-        "idle_band",
-        "rad/s",
-        Parameter,
-        "Idle integrator active below omega_idle + idle_band",
-        |m| m.sim.params.idle_band,
-        |m, v| m.sim.params.idle_band = v
-    ),
-    real!(
-        "idle_torque_max",
-        "N.m",
-        Parameter,
-        "Idle governor authority (indicated torque)",
-        |m| m.sim.params.idle_torque_max,
-        |m, v| m.sim.params.idle_torque_max = v
-    ),
-    real!(
-        "omega_start",
-        "rad/s",
-        Parameter,
-        "Crank speed at the start (controller starts in steady state)",
-        |m| m.sim.params.omega_start,
-        |m, v| m.sim.params.omega_start = v
-    ),
-    real!(
-        "internal_step",
-        "s",
-        Parameter,
-        "Internal fixed step; the communication step must be a multiple",
-        |m| m.sim.internal_step,
-        |m, v| m.sim.internal_step = v
-    ),
+    real!(Input, "throttle", "", "Driver demand 0..1 (clamped)", rw sim.inputs.throttle),
+    real!(Input, "load_torque", "N.m", "Load torque of the torque-converter pump at the crankshaft", rw sim.inputs.load_torque),
+    real!(Output, "speed", "rad/s", "Crankshaft speed", ro sim.state()[physics::OMEGA]),
+    real!(Output, "torque", "N.m", "Brake torque: indicated minus friction (equals the load in steady state)", ro sim.current().brake_torque),
+    real!(Output, "fuel_mass", "kg", "Fuel mass used since the start", ro sim.state()[physics::FUEL_MASS]),
+    real!(Output, "fuel_rate", "kg/s", "Fuel mass flow", ro sim.current().fuel_rate),
+    real!(Output, "power_residual", "W", "Indicated power in minus port power out minus element powers (last internal step)", ro sim.power_residual()),
+    real!(Local, "J.P", "W", "Power of Engine\\J: rate of crank kinetic energy", ro sim.meter(J).power),
+    real!(Local, "J.activity", "J", "Activity of Engine\\J: integral of |P|", ro sim.meter(J).activity),
+    real!(Local, "B.P", "W", "Power of Engine\\B: friction and accessory dissipation", ro sim.meter(B).power),
+    real!(Local, "B.activity", "J", "Activity of Engine\\B: integral of |P|", ro sim.meter(B).activity),
+    real!(Local, "boost", "Pa", "Boost pressure (gauge)", ro sim.state()[physics::BOOST]),
+    real!(Local, "fuel_per_stroke", "kg", "Delivered fuel per injection (after the injection lag)", ro sim.state()[physics::FUEL]),
+    real!(Local, "fuel_command", "kg", "Fuel per injection commanded by the controller", ro sim.current().fuel_command),
+    real!(Local, "fuel_smoke_limit", "kg", "Smoke-limited fuel per injection at the present boost", ro sim.current().fuel_smoke_limit),
+    real!(Local, "indicated_torque", "N.m", "Indicated (fuel-derived) torque", ro sim.current().indicated_torque),
+    real!(Local, "friction_torque", "N.m", "Friction plus accessory torque of Engine\\B", ro sim.current().friction_torque),
+    real!(Local, "indicated_power", "W", "Indicated power entering the crank (the unit's source)", ro sim.current().indicated_power),
+    real!(Local, "idle_integral", "N.m", "Idle-governor integral state", ro sim.state()[physics::IDLE]),
+    real!(Parameter, "J", "kg.m2", "Crank, flywheel and damper inertia (S12/S13, C)", rw sim.params.j),
+    real!(Parameter, "B_T0", "N.m", "Motoring friction, constant term (S12 analog, C)", rw sim.params.friction_t0),
+    real!(Parameter, "B_c1", "N.m.s/rad", "Motoring friction, linear term (0.015 N.m/rpm; C)", rw sim.params.friction_c1),
+    real!(Parameter, "B_c2", "kg.m2", "Motoring friction, quadratic term in N.m.s2/rad2 (6e-6 N.m/rpm2; C)", rw sim.params.friction_c2),
+    real!(Parameter, "T_acc", "N.m", "Accessory drag, part of Engine\\B (C)", rw sim.params.accessory_torque),
+    real!(Parameter, "B_omega_s", "rad/s", "Smoothing speed of friction through zero", rw sim.params.friction_smoothing_speed),
+    real!(Parameter, "eta_i", "", "Indicated efficiency of the Willans line (C)", rw sim.params.indicated_efficiency),
+    real!(Parameter, "AFR_min", "", "Smoke limit: minimum air/fuel ratio (C)", rw sim.params.afr_min),
+    real!(Parameter, "p_boost_max", "Pa", "Maximum (wastegate) boost, gauge (C)", rw sim.params.boost_max),
+    real!(Parameter, "tau_turbo", "s", "Turbo spool time constant (C)", rw sim.params.tau_turbo),
+    real!(Parameter, "fuel_rate_wastegate", "kg/s", "Fuel rate at which the steady boost reaches p_boost_max (C)", rw sim.params.fuel_rate_wastegate),
+    real!(Parameter, "injection_lag_cycles", "", "Injection/torque-build lag in engine cycles (C)", rw sim.params.injection_lag_cycles),
+    real!(Parameter, "injection_lag_max", "s", "Cap on the injection lag near standstill", rw sim.params.injection_lag_max),
+    real!(Parameter, "fuel_cut_speed", "rad/s", "Speed above high idle where fuel is cut to zero (2900 rpm)", rw sim.params.fuel_cut_speed),
+    real!(Parameter, "omega_idle", "rad/s", "Low-idle set point (700 rpm)", rw sim.params.omega_idle),
+    real!(Parameter, "idle_kp", "N.m.s/rad", "Idle governor proportional gain", rw sim.params.idle_kp),
+    real!(Parameter, "idle_ki", "N.m/rad", "Idle governor integral gain", rw sim.params.idle_ki),
+    real!(Parameter, "idle_band", "rad/s", "Idle integrator active below omega_idle + idle_band", rw sim.params.idle_band),
+    real!(Parameter, "idle_torque_max", "N.m", "Idle governor authority (indicated torque)", rw sim.params.idle_torque_max),
+    real!(Parameter, "omega_start", "rad/s", "Crank speed at the start (controller starts in steady state)", rw sim.params.omega_start),
+    real!(Parameter, "internal_step", "s", "Internal fixed step; the communication step must be a multiple", rw sim.internal_step),
     VarDecl {
         name: "integrator",
         unit: "",
         role: Role::Parameter,
         description: "Internal scheme: 0 = explicit Euler, 1 = RK4",
-        accessor: Accessor::Integer(
-            |m: &Engine| m.integrator_code,
-            Some(|m: &mut Engine, v: i32| m.integrator_code = v),
-        ),
+        accessor: Accessor::Integer(|m: &Engine| m.integrator_code, Some(|m: &mut Engine, v: i32| m.integrator_code = v)),
     },
     VarDecl {
         name: "n_states",
@@ -384,20 +132,14 @@ pub const VARIABLES: &[VarDecl] = &[
         unit: "",
         role: Role::Parameter,
         description: "Remove Engine\\J (rejected: the crankshaft port needs the inertia)",
-        accessor: Accessor::Boolean(
-            |m: &Engine| m.sim.removed.contains(J),
-            Some(|m: &mut Engine, v: bool| m.sim.removed.set(J, v)),
-        ),
+        accessor: Accessor::Boolean(|m: &Engine| m.sim.removed.contains(J), Some(|m: &mut Engine, v: bool| m.sim.removed.set(J, v))),
     },
     VarDecl {
         name: "B.removed",
         unit: "",
         role: Role::Parameter,
         description: "Remove Engine\\B: zero friction and accessory torque",
-        accessor: Accessor::Boolean(
-            |m: &Engine| m.sim.removed.contains(B),
-            Some(|m: &mut Engine, v: bool| m.sim.removed.set(B, v)),
-        ),
+        accessor: Accessor::Boolean(|m: &Engine| m.sim.removed.contains(B), Some(|m: &mut Engine, v: bool| m.sim.removed.set(B, v))),
     },
 ];
 
