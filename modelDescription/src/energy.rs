@@ -15,10 +15,18 @@ pub struct EnergyAnnotation {
     #[serde(rename = "@version")]
     pub version: String,
     /// Variable (Integer output) holding the number of continuous states, if exposed.
-    #[serde(rename = "@statesVariable", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@statesVariable",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub states_variable: Option<String>,
     /// Variable (Real output) holding the unit's power-balance residual (W), if exposed.
-    #[serde(rename = "@powerResidualVariable", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@powerResidualVariable",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub power_residual_variable: Option<String>,
     /// Elements removed in this FMU (a regenerated, reduced FMU lists them here).
     #[serde(rename = "@removed", default, skip_serializing_if = "Option::is_none")]
@@ -114,15 +122,27 @@ pub struct EnergyElement {
     #[serde(rename = "@removal")]
     pub removal: Removal,
     /// Boolean structural parameter (variability `fixed`) that removes the element.
-    #[serde(rename = "@removeParameter", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@removeParameter",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub remove_parameter: Option<String>,
     /// Space-separated names of the parameters that only this element uses (they go
     /// away with it in a regenerated FMU).
-    #[serde(rename = "@parameters", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@parameters",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub parameters: Option<String>,
     /// Port whose variables this element sits directly on, if any (a removal across the
     /// unit boundary must be realised in the neighbour too).
-    #[serde(rename = "@boundaryPort", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@boundaryPort",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub boundary_port: Option<String>,
 }
 
@@ -156,7 +176,11 @@ pub struct PowerPort {
     pub input: PortInput,
     /// Power sign convention: power = effort * flow flows *into* the unit when `true`
     /// (default). With `false`, positive effort * flow leaves the unit.
-    #[serde(rename = "@powerIntoUnit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@powerIntoUnit",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub power_into_unit: Option<bool>,
 }
 

@@ -1,16 +1,30 @@
-//! FMI 2.0 `modelDescription.xml` as Rust types, read and written with quick-xml + serde,
-//! with a `validate()` that lists violations of the standard's rules, and the `proper`
-//! energy annotation (energy elements and power ports) carried in `VendorAnnotations`.
+//! FMI 2.0 `modelDescription.xml` as Rust types, read and written with quick-xml, with a
+//! `validate()` that lists violations of the standard's rules, and the `proper` energy
+//! annotation (energy elements and power ports) carried in `VendorAnnotations`.
+//!
+//! The types also derive serde's traits (for JSON reports and the like); the XML itself is
+//! read and written by hand-written code on quick-xml's pull reader, because serde's
+//! derived deserialiser can neither report line and column nor skip other tools'
+//! annotations of arbitrary shape.
 #![forbid(unsafe_code)]
 
 mod types;
 pub use types::*;
 
 pub mod energy;
-pub use energy::{EnergyAnnotation, EnergyDomain, EnergyElement, ElementKind, PowerPort, PortInput, Removal};
+pub use energy::{
+    ElementKind, EnergyAnnotation, EnergyDomain, EnergyElement, PortInput, PowerPort, Removal,
+};
 
 mod io;
 pub use io::ParseError;
+
+mod lookup;
+pub use lookup::BaseType;
+mod names;
+mod read;
+mod write;
+mod xml;
 
 mod validate;
 pub use validate::Problem;

@@ -19,7 +19,11 @@ pub struct ModelDescription {
     #[serde(rename = "@guid")]
     pub guid: String,
     /// Free text.
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub description: Option<String>,
     /// Author.
     #[serde(rename = "@author", default, skip_serializing_if = "Option::is_none")]
@@ -28,44 +32,92 @@ pub struct ModelDescription {
     #[serde(rename = "@version", default, skip_serializing_if = "Option::is_none")]
     pub version: Option<String>,
     /// Copyright notice.
-    #[serde(rename = "@copyright", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@copyright",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub copyright: Option<String>,
     /// License text or SPDX id.
     #[serde(rename = "@license", default, skip_serializing_if = "Option::is_none")]
     pub license: Option<String>,
     /// Tool that wrote the file.
-    #[serde(rename = "@generationTool", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@generationTool",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub generation_tool: Option<String>,
     /// ISO 8601 date and time of generation.
-    #[serde(rename = "@generationDateAndTime", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@generationDateAndTime",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub generation_date_and_time: Option<String>,
     /// `flat` (default) or `structured`.
-    #[serde(rename = "@variableNamingConvention", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@variableNamingConvention",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub variable_naming_convention: Option<VariableNamingConvention>,
     /// Number of event indicators (model exchange).
-    #[serde(rename = "@numberOfEventIndicators", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@numberOfEventIndicators",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub number_of_event_indicators: Option<u32>,
 
     /// Model-exchange interface, kept only so that we can say "this FMU is ME only".
-    #[serde(rename = "ModelExchange", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "ModelExchange",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub model_exchange: Option<ModelExchange>,
     /// Co-simulation interface and capabilities.
-    #[serde(rename = "CoSimulation", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "CoSimulation",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub co_simulation: Option<CoSimulation>,
     /// Units used by variables.
-    #[serde(rename = "UnitDefinitions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "UnitDefinitions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub unit_definitions: Option<UnitDefinitions>,
     /// Named simple types.
-    #[serde(rename = "TypeDefinitions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "TypeDefinitions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub type_definitions: Option<TypeDefinitions>,
     /// Log categories the FMU understands.
-    #[serde(rename = "LogCategories", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "LogCategories",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub log_categories: Option<LogCategories>,
     /// Suggested start/stop time, tolerance and step.
-    #[serde(rename = "DefaultExperiment", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "DefaultExperiment",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub default_experiment: Option<DefaultExperiment>,
     /// Tool-specific data; `Tool name="proper"` carries the energy annotation.
-    #[serde(rename = "VendorAnnotations", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "VendorAnnotations",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub vendor_annotations: Option<VendorAnnotations>,
     /// The variables.
     #[serde(rename = "ModelVariables", default)]
@@ -100,37 +152,81 @@ pub struct CoSimulation {
     #[serde(rename = "@modelIdentifier")]
     pub model_identifier: String,
     /// The FMU must be run on its own tool.
-    #[serde(rename = "@needsExecutionTool", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@needsExecutionTool",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub needs_execution_tool: Option<bool>,
     /// The FMU may rely on the first doStep arguments being `t0` and `h`.
-    #[serde(rename = "@canHandleVariableCommunicationStepSize", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canHandleVariableCommunicationStepSize",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_handle_variable_communication_step_size: Option<bool>,
     /// `fmi2SetRealInputDerivatives` is supported (value = max order).
-    #[serde(rename = "@canInterpolateInputs", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canInterpolateInputs",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_interpolate_inputs: Option<bool>,
     /// Max order of `fmi2GetRealOutputDerivatives`.
-    #[serde(rename = "@maxOutputDerivativeOrder", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@maxOutputDerivativeOrder",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_output_derivative_order: Option<u32>,
     /// Asynchronous doStep supported.
-    #[serde(rename = "@canRunAsynchronuously", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canRunAsynchronuously",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_run_asynchronuously: Option<bool>,
     /// Only one instance per process.
-    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canBeInstantiatedOnlyOncePerProcess",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_be_instantiated_only_once_per_process: Option<bool>,
     /// The FMU does not use the host's memory callbacks.
-    #[serde(rename = "@canNotUseMemoryManagementFunctions", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canNotUseMemoryManagementFunctions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_not_use_memory_management_functions: Option<bool>,
     /// `fmi2Get/SetFMUstate` supported.
-    #[serde(rename = "@canGetAndSetFMUstate", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canGetAndSetFMUstate",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_get_and_set_fmu_state: Option<bool>,
     /// `fmi2(De)SerializeFMUstate` supported.
-    #[serde(rename = "@canSerializeFMUstate", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canSerializeFMUstate",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_serialize_fmu_state: Option<bool>,
     /// `fmi2GetDirectionalDerivative` supported.
-    #[serde(rename = "@providesDirectionalDerivative", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@providesDirectionalDerivative",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub provides_directional_derivative: Option<bool>,
     /// Source files (ignored).
-    #[serde(rename = "SourceFiles", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "SourceFiles",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub source_files: Option<SourceFiles>,
 }
 
@@ -240,7 +336,11 @@ pub struct SimpleType {
     #[serde(rename = "@name")]
     pub name: String,
     /// Description.
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub description: Option<String>,
     /// The type element.
     #[serde(rename = "$value")]
@@ -276,10 +376,18 @@ pub struct RealAttributes {
     #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
     /// Default display unit.
-    #[serde(rename = "@displayUnit", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@displayUnit",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub display_unit: Option<String>,
     /// Relative quantity (no offset on unit conversion).
-    #[serde(rename = "@relativeQuantity", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@relativeQuantity",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub relative_quantity: Option<bool>,
     /// Minimum.
     #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
@@ -291,7 +399,11 @@ pub struct RealAttributes {
     #[serde(rename = "@nominal", default, skip_serializing_if = "Option::is_none")]
     pub nominal: Option<f64>,
     /// Unbounded (for states).
-    #[serde(rename = "@unbounded", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@unbounded",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub unbounded: Option<bool>,
 }
 
@@ -330,7 +442,11 @@ pub struct EnumerationItem {
     #[serde(rename = "@value")]
     pub value: i32,
     /// Description.
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub description: Option<String>,
 }
 
@@ -349,7 +465,11 @@ pub struct Category {
     #[serde(rename = "@name")]
     pub name: String,
     /// Description.
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub description: Option<String>,
 }
 
@@ -357,13 +477,21 @@ pub struct Category {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct DefaultExperiment {
     /// Start time (s).
-    #[serde(rename = "@startTime", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@startTime",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub start_time: Option<f64>,
     /// Stop time (s).
     #[serde(rename = "@stopTime", default, skip_serializing_if = "Option::is_none")]
     pub stop_time: Option<f64>,
     /// Relative tolerance.
-    #[serde(rename = "@tolerance", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@tolerance",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub tolerance: Option<f64>,
     /// Communication step size (s).
     #[serde(rename = "@stepSize", default, skip_serializing_if = "Option::is_none")]
@@ -454,19 +582,35 @@ pub struct ScalarVariable {
     #[serde(rename = "@valueReference")]
     pub value_reference: u32,
     /// Description.
-    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub description: Option<String>,
     /// Causality (default `local`).
-    #[serde(rename = "@causality", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@causality",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub causality: Option<Causality>,
     /// Variability (default `continuous`).
-    #[serde(rename = "@variability", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@variability",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub variability: Option<Variability>,
     /// Initial (default depends on causality and variability).
     #[serde(rename = "@initial", default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<Initial>,
     /// May be set several times at one time instant.
-    #[serde(rename = "@canHandleMultipleSetPerTimeInstant", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@canHandleMultipleSetPerTimeInstant",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub can_handle_multiple_set_per_time_instant: Option<bool>,
     /// The typed element.
     #[serde(rename = "$value")]
@@ -492,7 +636,11 @@ pub enum VariableKind {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RealVariable {
     /// Declared type name.
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub declared_type: Option<String>,
     /// Quantity, unit, limits.
     #[serde(flatten)]
@@ -501,7 +649,11 @@ pub struct RealVariable {
     #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
     pub start: Option<f64>,
     /// 1-based index of the state this is the derivative of.
-    #[serde(rename = "@derivative", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@derivative",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub derivative: Option<u32>,
     /// Can be reinitialized at an event.
     #[serde(rename = "@reinit", default, skip_serializing_if = "Option::is_none")]
@@ -512,7 +664,11 @@ pub struct RealVariable {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct IntegerVariable {
     /// Declared type name.
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub declared_type: Option<String>,
     /// Quantity.
     #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
@@ -532,7 +688,11 @@ pub struct IntegerVariable {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct BooleanVariable {
     /// Declared type name.
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub declared_type: Option<String>,
     /// Start value.
     #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
@@ -543,7 +703,11 @@ pub struct BooleanVariable {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StringVariable {
     /// Declared type name.
-    #[serde(rename = "@declaredType", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub declared_type: Option<String>,
     /// Start value.
     #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
@@ -577,10 +741,18 @@ pub struct ModelStructure {
     #[serde(rename = "Outputs", default, skip_serializing_if = "Option::is_none")]
     pub outputs: Option<UnknownList>,
     /// Continuous-state derivatives.
-    #[serde(rename = "Derivatives", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "Derivatives",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub derivatives: Option<UnknownList>,
     /// Unknowns at initialization.
-    #[serde(rename = "InitialUnknowns", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "InitialUnknowns",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub initial_unknowns: Option<UnknownList>,
 }
 
@@ -599,9 +771,17 @@ pub struct Unknown {
     #[serde(rename = "@index")]
     pub index: u32,
     /// Space-separated 1-based indices; `None` = depends on everything.
-    #[serde(rename = "@dependencies", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@dependencies",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub dependencies: Option<String>,
     /// Space-separated kinds (`dependent`, `constant`, `fixed`, `tunable`, `discrete`).
-    #[serde(rename = "@dependenciesKind", default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        rename = "@dependenciesKind",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
     pub dependencies_kind: Option<String>,
 }

@@ -1,0 +1,254 @@
+//! A small element tree built with quick-xml's pull reader, keeping the byte offset of
+//! every element and attribute so that errors found later (a missing attribute, a value
+//! that is not a number) can name the line and column where they are.
+//!
+//! Text content, comments, processing instructions, CDATA and the document type are
+//! dropped: nothing in an FMI 2.0 model description carries meaning in text.
+
+use quick_xml::events::{BytesStart, Event};
+
+/// An element with its attributes and child elements.
+#[derive(Debug, Clone)]
+pub(crate) struct Element {
+    /// Qualified name as written (`fmiModelDescription`, `xs:foo`).
+    pub name: String,
+    /// Attributes in document order.
+    pub attributes: Vec<Attribute>,
+    /// Child elements in document order.
+    pub children: Vec<Element>,
+    /// Byte offset of the `<` that opens the element.
+    pub offset: usize,
+}
+
+/// One attribute with its unescaped value.
+#[derive(Debug, Clone)]
+pub(crate) struct Attribute {
+    pub name: String,
+    pub value: String,
+    /// Byte offset of the attribute name.
+    pub offset: usize,
+}
+
+impl Element {
+    /// The attribute called `name`, if present.
+    pub fn attribute(&self, name: &str) -> Option<&Attribute> {
+        self.attributes.iter().find(|a| a.name == name)
+    }
+
+    /// Child elements called `name`.
+    pub fn children_named<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a Element> + 'a {
+        self.children.iter().filter(move |c| c.name == name)
+    }
+}
+
+/// A well-formedness error at a byte offset.
+#[derive(Debug)]
+pub(crate) struct XmlError {
+    pub offset: usize,
+    pub message: String,
+}
+
+/// 1-based line and column (in characters) of a byte offset in `text`.
+pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = before[line_start..].chars().count() + 1;
+    (line, column)
+}
+
+/// Parses `text` into its root element.
+pub(crate) fn parse(text: &str) -> Result<Element, XmlError> {
+    let mut reader = quick_xml::Reader::from_str(text);
+    let config = reader.config_mut();
+    config.check_end_names = true;
+    config.check_comments = true;
+    config.trim_text(false);
+
+    // Elements being built; the last one is the innermost open element.
+    let mut open: Vec<Element> = Vec::new();
+    let mut root: Option<Element> = None;
+    loop {
+        let start = usize::try_from(reader.buffer_position()).unwrap_or(usize::MAX);
+        let event = reader.read_event().map_err(|e| XmlError {
+            offset: usize::try_from(reader.error_position()).unwrap_or(start),
+            message: format!("malformed XML: {e}"),
+        })?;
+        match event {
+            Event::Start(tag) | Event::Empty(tag) if root.is_some() && open.is_empty() => {
+                return Err(XmlError {
+                    offset: start,
+                    message: format!(
+                        "unexpected element `<{}>` after the end of the root element (a file has exactly one root element)",
+                        String::from_utf8_lossy(tag.name().as_ref())
+                    ),
+                });
+            }
+            Event::Start(tag) => open.push(element(start, &tag)?),
+            Event::Empty(tag) => {
+                let el = element(start, &tag)?;
+                match open.last_mut() {
+                    Some(parent) => parent.children.push(el),
+                    None => root = Some(el),
+                }
+            }
+            Event::End(_) => {
+                // quick-xml has checked that the name matches the open element.
+                let Some(el) = open.pop() else {
+                    return Err(XmlError {
+                        offset: start,
+                        message: "closing tag without an opening tag".into(),
+                    });
+                };
+                match open.last_mut() {
+                    Some(parent) => parent.children.push(el),
+                    None => root = Some(el),
+                }
+            }
+            Event::Text(t) if open.is_empty() => {
+                let raw = String::from_utf8_lossy(t.as_ref()).into_owned();
+                if !raw.trim().is_empty() {
+                    let skipped = raw.len() - raw.trim_start().len();
+                    return Err(XmlError {
+                        offset: start + skipped,
+                        message: "text outside the root element (expected only `<fmiModelDescription>`, comments and processing instructions)".into(),
+                    });
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    if let Some(unclosed) = open.last() {
+        return Err(XmlError {
+            offset: text.len(),
+            message: format!(
+                "unexpected end of file: element `<{}>` opened at {} is not closed",
+                unclosed.name,
+                {
+                    let (l, c) = line_column(text, unclosed.offset);
+                    format!("{l}:{c}")
+                }
+            ),
+        });
+    }
+    root.ok_or_else(|| XmlError {
+        offset: text.len(),
+        message: "no root element (expected `<fmiModelDescription>`)".into(),
+    })
+}
+
+fn element(offset: usize, tag: &BytesStart<'_>) -> Result<Element, XmlError> {
+    let name = String::from_utf8_lossy(tag.name().as_ref()).into_owned();
+    let raw: &[u8] = tag.as_ref();
+    let mut attributes = Vec::new();
+    for attr in tag.attributes() {
+        let attr = attr.map_err(|e| XmlError {
+            offset,
+            message: format!("malformed attribute in `<{name}>`: {e}"),
+        })?;
+        let key = String::from_utf8_lossy(attr.key.as_ref()).into_owned();
+        // `tag` starts one byte after `<`.
+        let attr_offset = offset + 1 + find_attribute(raw, key.as_bytes()).unwrap_or(0);
+        let value = attr
+            .unescape_value()
+            .map_err(|e| XmlError {
+                offset: attr_offset,
+                message: format!("bad value of attribute `{key}` on `<{name}>`: {e}"),
+            })?
+            .into_owned();
+        if attributes.iter().any(|a: &Attribute| a.name == key) {
+            return Err(XmlError {
+                offset: attr_offset,
+                message: format!("duplicate attribute `{key}` on `<{name}>`"),
+            });
+        }
+        attributes.push(Attribute {
+            name: key,
+            value,
+            offset: attr_offset,
+        });
+    }
+    Ok(Element {
+        name,
+        attributes,
+        children: Vec::new(),
+        offset,
+    })
+}
+
+/// Position of attribute `key` inside the raw tag content (name and attributes), i.e. an
+/// occurrence preceded by whitespace and followed by optional whitespace and `=`.
+fn find_attribute(raw: &[u8], key: &[u8]) -> Option<usize> {
+    let mut quote: Option<u8> = None;
+    let mut i = 0;
+    while i < raw.len() {
+        let b = raw[i];
+        match quote {
+            Some(q) if b == q => quote = None,
+            Some(_) => {}
+            None if b == b'"' || b == b'\'' => quote = Some(b),
+            None => {
+                let preceded_by_space = i > 0 && raw[i - 1].is_ascii_whitespace();
+                if preceded_by_space && raw[i..].starts_with(key) {
+                    let rest = &raw[i + key.len()..];
+                    let after = rest.iter().position(|c| !c.is_ascii_whitespace());
+                    if after.is_some_and(|p| rest[p] == b'=') {
+                        return Some(i);
+                    }
+                }
+            }
+        }
+        i += 1;
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_and_column_count_characters() {
+        let text = "ab\ncdé\nxyz";
+        assert_eq!(line_column(text, 0), (1, 1));
+        assert_eq!(line_column(text, 3), (2, 1));
+        assert_eq!(line_column(text, 7), (2, 4)); // after the two-byte é
+        assert_eq!(line_column(text, 8), (3, 1));
+    }
+
+    #[test]
+    fn tree_keeps_offsets_of_elements_and_attributes() {
+        let text =
+            "<?xml version=\"1.0\"?>\n<!-- c -->\n<a x=\"1\">\n  <b  y = '2' z=\"&amp;\"/>\n</a>\n";
+        let root = parse(text).unwrap();
+        assert_eq!(root.name, "a");
+        assert_eq!(line_column(text, root.offset), (3, 1));
+        let b = &root.children[0];
+        assert_eq!(line_column(text, b.offset), (4, 3));
+        assert_eq!(line_column(text, b.attribute("y").unwrap().offset), (4, 7));
+        assert_eq!(b.attribute("z").unwrap().value, "&");
+    }
+
+    #[test]
+    fn unclosed_and_mismatched_tags_are_errors() {
+        let e = parse("<a>\n<b>\n</a>").unwrap_err();
+        assert!(e.message.contains("malformed"), "{}", e.message);
+        let e = parse("<a>\n<b/>\n").unwrap_err();
+        assert!(
+            e.message.contains("`<a>` opened at 1:1 is not closed"),
+            "{}",
+            e.message
+        );
+        let e = parse("<a/><b/>").unwrap_err();
+        assert!(
+            e.message.contains("after the end of the root"),
+            "{}",
+            e.message
+        );
+    }
+}
