@@ -111,8 +111,9 @@ pub type fmi2CallbackAllocateMemory =
 /// `fmi2CallbackFreeMemory`.
 pub type fmi2CallbackFreeMemory = Option<unsafe extern "C" fn(obj: *mut c_void)>;
 /// `fmi2StepFinished`.
-pub type fmi2StepFinished =
-    Option<unsafe extern "C" fn(componentEnvironment: fmi2ComponentEnvironment, status: fmi2Status)>;
+pub type fmi2StepFinished = Option<
+    unsafe extern "C" fn(componentEnvironment: fmi2ComponentEnvironment, status: fmi2Status),
+>;
 
 /// `fmi2CallbackFunctions`.
 #[repr(C)]
@@ -378,12 +379,27 @@ mod tests {
         // Five pointers, no padding, in the header's order.
         let p = size_of::<*const c_void>();
         assert_eq!(size_of::<fmi2CallbackFunctions>(), 5 * p);
-        assert_eq!(align_of::<fmi2CallbackFunctions>(), align_of::<*const c_void>());
+        assert_eq!(
+            align_of::<fmi2CallbackFunctions>(),
+            align_of::<*const c_void>()
+        );
         assert_eq!(std::mem::offset_of!(fmi2CallbackFunctions, logger), 0);
-        assert_eq!(std::mem::offset_of!(fmi2CallbackFunctions, allocateMemory), p);
-        assert_eq!(std::mem::offset_of!(fmi2CallbackFunctions, freeMemory), 2 * p);
-        assert_eq!(std::mem::offset_of!(fmi2CallbackFunctions, stepFinished), 3 * p);
-        assert_eq!(std::mem::offset_of!(fmi2CallbackFunctions, componentEnvironment), 4 * p);
+        assert_eq!(
+            std::mem::offset_of!(fmi2CallbackFunctions, allocateMemory),
+            p
+        );
+        assert_eq!(
+            std::mem::offset_of!(fmi2CallbackFunctions, freeMemory),
+            2 * p
+        );
+        assert_eq!(
+            std::mem::offset_of!(fmi2CallbackFunctions, stepFinished),
+            3 * p
+        );
+        assert_eq!(
+            std::mem::offset_of!(fmi2CallbackFunctions, componentEnvironment),
+            4 * p
+        );
         // An Option of a fn pointer is nullable and pointer-sized.
         assert_eq!(size_of::<fmi2CallbackLogger>(), p);
     }

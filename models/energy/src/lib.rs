@@ -61,7 +61,13 @@ impl ElementSpec {
 }
 
 /// A power port as written in the annotation.
-pub fn port(name: &str, domain: EnergyDomain, effort: &str, flow: &str, input: PortInput) -> PowerPort {
+pub fn port(
+    name: &str,
+    domain: EnergyDomain,
+    effort: &str,
+    flow: &str,
+    input: PortInput,
+) -> PowerPort {
     PowerPort {
         name: name.to_string(),
         domain,
@@ -135,7 +141,12 @@ impl RemovalSet {
     }
     /// Names of the removed elements of `table`.
     pub fn names(self, table: &[ElementSpec]) -> Vec<&'static str> {
-        table.iter().enumerate().filter(|(i, _)| self.contains(*i)).map(|(_, e)| e.name).collect()
+        table
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| self.contains(*i))
+            .map(|(_, e)| e.name)
+            .collect()
     }
 }
 
@@ -168,7 +179,14 @@ impl Integrator {
 
     /// Advances `x` (only its first `n` entries are states) by one step `h` of
     /// `dx = f(t, x)`. Allocation-free: work arrays live on the stack.
-    pub fn step<const N: usize>(self, n: usize, t: f64, x: &mut [f64; N], h: f64, mut f: impl FnMut(f64, &[f64; N], &mut [f64; N])) {
+    pub fn step<const N: usize>(
+        self,
+        n: usize,
+        t: f64,
+        x: &mut [f64; N],
+        h: f64,
+        mut f: impl FnMut(f64, &[f64; N], &mut [f64; N]),
+    ) {
         let mut k1 = [0.0; N];
         f(t, x, &mut k1);
         match self {
@@ -262,7 +280,11 @@ mod tests {
     #[test]
     fn substeps_rejects_non_multiples() {
         assert_eq!(substeps(1e-2, 1e-3).unwrap(), 10);
-        assert!(substeps(1.5e-3, 1e-3).unwrap_err().contains("not an integer multiple"));
+        assert!(
+            substeps(1.5e-3, 1e-3)
+                .unwrap_err()
+                .contains("not an integer multiple")
+        );
     }
 
     #[test]
