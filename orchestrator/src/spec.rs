@@ -1,0 +1,380 @@
+//! The system file: a TOML description of units, connections, bonds, tables, the
+//! experiment and what to record. Parsed into [`SystemSpec`]; names are resolved later by
+//! [`crate::System::build`]. The format is documented in `docs/system-file.md`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::unit::Value;
+
+/// Why a system file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// The file could not be read.
+    #[error("cannot read system file {path}: {source}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax or schema error.
+    #[error("{path}: {message}")]
+    Toml {
+        /// File.
+        path: PathBuf,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+}
+
+/// A whole system file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SystemSpec {
+    /// Time span, step and master algorithm.
+    #[serde(default)]
+    pub experiment: ExperimentSpec,
+    /// The units, in declaration order.
+    #[serde(default)]
+    pub units: Vec<UnitSpec>,
+    /// Tables of input signals read from CSV files.
+    #[serde(default)]
+    pub tables: Vec<TableSpec>,
+    /// Signal connections.
+    #[serde(default)]
+    pub connections: Vec<ConnectionSpec>,
+    /// Power bonds between ports.
+    #[serde(default)]
+    pub bonds: Vec<BondSpec>,
+    /// What to record.
+    #[serde(default)]
+    pub record: RecordSpec,
+    /// Variables a reduction must preserve (read by the reducer).
+    #[serde(default)]
+    pub outputs_of_interest: OutputsOfInterest,
+}
+
+/// `[experiment]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentSpec {
+    /// Start time (s), default 0.
+    #[serde(default)]
+    pub start_time: f64,
+    /// Stop time (s), default 1.
+    #[serde(default = "one")]
+    pub stop_time: f64,
+    /// Base communication step (s), default 1e-3. Each unit steps every `step_multiple` base steps.
+    #[serde(default = "milli")]
+    pub step: f64,
+    /// Master algorithm.
+    #[serde(default)]
+    pub algorithm: Algorithm,
+    /// Jacobi only: number of threads stepping units in parallel (1 = serial).
+    #[serde(default = "one_usize")]
+    pub threads: usize,
+    /// Gauss–Seidel order by unit name (default: from the connection graph).
+    #[serde(default)]
+    pub order: Option<Vec<String>>,
+    /// Interval between recorded rows (s), default: every step.
+    #[serde(default)]
+    pub output_interval: Option<f64>,
+    /// Tolerance passed to `fmi2SetupExperiment`.
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    /// Error-controlled variable step (ECCO-style, on the bond energy residual).
+    #[serde(default)]
+    pub variable_step: Option<VariableStepSpec>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn milli() -> f64 {
+    1e-3
+}
+fn one_usize() -> usize {
+    1
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for ExperimentSpec {
+    fn default() -> Self {
+        ExperimentSpec {
+            start_time: 0.0,
+            stop_time: 1.0,
+            step: 1e-3,
+            algorithm: Algorithm::GaussSeidel,
+            threads: 1,
+            order: None,
+            output_interval: None,
+            tolerance: None,
+            variable_step: None,
+        }
+    }
+}
+
+/// Master algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// Units step one after another, each seeing the outputs already updated this step.
+    #[default]
+    GaussSeidel,
+    /// All units step from the same outputs of the previous communication point.
+    Jacobi,
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "gauss-seidel" | "gs" => Ok(Algorithm::GaussSeidel),
+            "jacobi" => Ok(Algorithm::Jacobi),
+            _ => Err(format!(
+                "unknown algorithm '{s}' (expected 'gauss-seidel' or 'jacobi')"
+            )),
+        }
+    }
+}
+
+/// `[experiment.variable_step]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariableStepSpec {
+    /// Smallest step (s).
+    pub min_step: f64,
+    /// Largest step (s).
+    pub max_step: f64,
+    /// Relative tolerance on the energy residual per step, relative to the energy moved.
+    #[serde(default = "rtol_default")]
+    pub rtol: f64,
+    /// Absolute tolerance on the energy residual per step (J).
+    #[serde(default = "atol_default")]
+    pub atol: f64,
+    /// Reject and redo too large steps when every unit can save and restore its state.
+    #[serde(default = "yes")]
+    pub rollback: bool,
+}
+
+fn rtol_default() -> f64 {
+    1e-3
+}
+fn atol_default() -> f64 {
+    1e-6
+}
+
+/// `[[units]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnitSpec {
+    /// Instance name (no dots).
+    pub name: String,
+    /// FMU path, relative to the system file.
+    pub fmu: PathBuf,
+    /// Communication step as a multiple of the base step (multi-rate), default 1.
+    #[serde(default = "one_u32")]
+    pub step_multiple: u32,
+    /// Parameter values set before initialization.
+    #[serde(default)]
+    pub parameters: BTreeMap<String, TomlValue>,
+    /// Start values set before initialization (states, inputs).
+    #[serde(default)]
+    pub start: BTreeMap<String, TomlValue>,
+}
+
+fn one_u32() -> u32 {
+    1
+}
+
+/// A TOML scalar.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum TomlValue {
+    /// Boolean.
+    Boolean(bool),
+    /// Integer.
+    Integer(i64),
+    /// Float.
+    Real(f64),
+    /// String.
+    String(String),
+}
+
+impl From<&TomlValue> for Value {
+    fn from(v: &TomlValue) -> Value {
+        match v {
+            TomlValue::Boolean(b) => Value::Boolean(*b),
+            TomlValue::Integer(i) => Value::Integer(*i),
+            TomlValue::Real(x) => Value::Real(*x),
+            TomlValue::String(s) => Value::String(s.clone()),
+        }
+    }
+}
+
+/// `[[tables]]`: a CSV file whose first column is `time` (s, increasing) and whose other
+/// columns become outputs `<name>.<column>`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Name used as the "unit" part of its outputs.
+    pub name: String,
+    /// CSV path relative to the system file.
+    pub file: PathBuf,
+    /// Interpolation between rows.
+    #[serde(default)]
+    pub interpolation: Interpolation,
+}
+
+/// Table interpolation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Linear between rows; held constant outside the table.
+    #[default]
+    Linear,
+    /// The value of the last row at or before the time.
+    Step,
+}
+
+/// `[[connections]]`: an output driving one or several inputs.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConnectionSpec {
+    /// `Unit.output`.
+    pub from: String,
+    /// `Unit.input` or a list of them.
+    pub to: OneOrMany,
+    /// Factor applied (input = scale * output); needed when the declared units differ.
+    #[serde(default)]
+    pub scale: Option<f64>,
+}
+
+/// A string or a list of strings.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    /// One.
+    One(String),
+    /// Several.
+    Many(Vec<String>),
+}
+
+impl OneOrMany {
+    /// The strings.
+    pub fn items(&self) -> Vec<&str> {
+        match self {
+            OneOrMany::One(s) => vec![s.as_str()],
+            OneOrMany::Many(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
+}
+
+/// `[[bonds]]`: two power ports joined.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BondSpec {
+    /// Bond name (prefix of its result columns); must differ from unit and table names.
+    pub name: String,
+    /// First side.
+    pub a: BondSideSpec,
+    /// Second side.
+    pub b: BondSideSpec,
+}
+
+/// One side of a bond: `"Unit.port"` (a port from the FMU's energy annotation) or the
+/// variables spelled out (third-party FMUs).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum BondSideSpec {
+    /// `Unit.port`.
+    Port(String),
+    /// Explicit effort/flow pair.
+    Explicit(ExplicitPort),
+}
+
+/// An explicitly declared port.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplicitPort {
+    /// Unit name.
+    pub unit: String,
+    /// Effort variable (torque, force).
+    pub effort: String,
+    /// Flow variable (speed, velocity).
+    pub flow: String,
+    /// Which of the two the unit takes as input: `"effort"` or `"flow"`.
+    pub input: PortInputSpec,
+    /// Power = effort * flow flows into the unit when true (default).
+    #[serde(default = "yes")]
+    pub power_into_unit: bool,
+}
+
+/// `input` of an explicit port.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PortInputSpec {
+    /// The unit receives the effort.
+    Effort,
+    /// The unit receives the flow.
+    Flow,
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    /// Glob patterns (`*`, `?`) over `Unit.variable`; default: every output.
+    #[serde(default)]
+    pub variables: Option<Vec<String>>,
+    /// Record the power of each bond in the results (default true).
+    #[serde(default = "yes")]
+    pub bond_powers: bool,
+}
+
+impl Default for RecordSpec {
+    fn default() -> Self {
+        RecordSpec {
+            variables: None,
+            bond_powers: true,
+        }
+    }
+}
+
+/// `[outputs_of_interest]`: what a reduced model must still predict.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct OutputsOfInterest {
+    /// `Unit.variable` names.
+    #[serde(default)]
+    pub variables: Vec<String>,
+}
+
+impl SystemSpec {
+    /// Parses TOML text; `origin` names the file in messages.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<SystemSpec, SpecError> {
+        toml::from_str(text).map_err(|e| SpecError::Toml {
+            path: origin.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// Reads a system file.
+    pub fn read(path: &Path) -> Result<SystemSpec, SpecError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// The unit entry with this name.
+    pub fn unit_mut(&mut self, name: &str) -> Option<&mut UnitSpec> {
+        self.units.iter_mut().find(|u| u.name == name)
+    }
+}

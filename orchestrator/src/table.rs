@@ -1,0 +1,286 @@
+//! Table inputs: a CSV file (first column `time`, increasing) read once and played back as
+//! a unit with one Real output per further column, interpolated linearly or stepwise and
+//! held constant outside its time range.
+
+use std::path::Path;
+
+use crate::spec::Interpolation;
+use crate::unit::{Causality, Unit, UnitError, UnitInterface, VariableInfo};
+
+/// Why a table could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("table '{name}' ({path}): {message}")]
+pub struct TableError {
+    /// Table name.
+    pub name: String,
+    /// File.
+    pub path: String,
+    /// What is wrong (row and column where known).
+    pub message: String,
+}
+
+/// A table played back as a unit.
+#[derive(Debug, Clone)]
+pub struct TableUnit {
+    name: String,
+    columns: Vec<String>,
+    time: Vec<f64>,
+    /// values[c][row]
+    values: Vec<Vec<f64>>,
+    interpolation: Interpolation,
+    now: f64,
+    cursor: usize,
+}
+
+impl TableUnit {
+    /// Builds a table from columns (time strictly increasing, at least one row).
+    pub fn new(
+        name: &str,
+        columns: Vec<String>,
+        time: Vec<f64>,
+        values: Vec<Vec<f64>>,
+        interpolation: Interpolation,
+    ) -> Result<Self, String> {
+        if time.is_empty() {
+            return Err("the table has no rows".into());
+        }
+        for w in time.windows(2) {
+            if w[1] <= w[0] {
+                return Err(format!(
+                    "time must increase strictly (found {} after {})",
+                    w[1], w[0]
+                ));
+            }
+        }
+        if values.iter().any(|c| c.len() != time.len()) || values.len() != columns.len() {
+            return Err("ragged columns".into());
+        }
+        Ok(TableUnit {
+            name: name.to_string(),
+            columns,
+            time,
+            values,
+            interpolation,
+            now: 0.0,
+            cursor: 0,
+        })
+    }
+
+    /// Reads a CSV file.
+    pub fn read(name: &str, path: &Path, interpolation: Interpolation) -> Result<Self, TableError> {
+        let err = |message: String| TableError {
+            name: name.to_string(),
+            path: path.display().to_string(),
+            message,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| err(e.to_string()))?;
+        let headers: Vec<String> = reader
+            .headers()
+            .map_err(|e| err(e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if headers.first().map(String::as_str) != Some("time") {
+            return Err(err(format!(
+                "the first column must be 'time', found {:?}",
+                headers.first().cloned().unwrap_or_default()
+            )));
+        }
+        if headers.len() < 2 {
+            return Err(err(
+                "the table needs at least one column besides 'time'".into()
+            ));
+        }
+        let columns: Vec<String> = headers[1..].to_vec();
+        let mut time = Vec::new();
+        let mut values = vec![Vec::new(); columns.len()];
+        for (i, record) in reader.records().enumerate() {
+            let record = record.map_err(|e| err(e.to_string()))?;
+            let line = i + 2;
+            if record.len() != headers.len() {
+                return Err(err(format!(
+                    "line {line}: {} fields, expected {}",
+                    record.len(),
+                    headers.len()
+                )));
+            }
+            for (c, field) in record.iter().enumerate() {
+                let x: f64 = field.parse().map_err(|_| {
+                    err(format!(
+                        "line {line}, column '{}': '{field}' is not a number",
+                        headers[c]
+                    ))
+                })?;
+                if !x.is_finite() {
+                    return Err(err(format!(
+                        "line {line}, column '{}': value {field} is not finite",
+                        headers[c]
+                    )));
+                }
+                if c == 0 {
+                    time.push(x)
+                } else {
+                    values[c - 1].push(x)
+                }
+            }
+        }
+        TableUnit::new(name, columns, time, values, interpolation).map_err(err)
+    }
+
+    /// Last time in the table.
+    pub fn end_time(&self) -> f64 {
+        *self.time.last().expect("non-empty")
+    }
+
+    fn locate(&mut self, t: f64) -> usize {
+        // Moves a cursor so the usual forward-in-time lookups are O(1).
+        if self.cursor >= self.time.len() || self.time[self.cursor] > t {
+            self.cursor = 0;
+        }
+        while self.cursor + 1 < self.time.len() && self.time[self.cursor + 1] <= t {
+            self.cursor += 1;
+        }
+        self.cursor
+    }
+
+    /// Value of column `c` at time `t`.
+    pub fn value_at(&mut self, c: usize, t: f64) -> f64 {
+        let col = &self.values[c];
+        if t <= self.time[0] {
+            return col[0];
+        }
+        let i = self.locate(t);
+        let col = &self.values[c];
+        if i + 1 >= self.time.len() {
+            return col[i];
+        }
+        match self.interpolation {
+            Interpolation::Step => col[i],
+            Interpolation::Linear => {
+                let (t0, t1) = (self.time[i], self.time[i + 1]);
+                col[i] + (col[i + 1] - col[i]) * (t - t0) / (t1 - t0)
+            }
+        }
+    }
+}
+
+impl Unit for TableUnit {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn interface(&self) -> UnitInterface {
+        UnitInterface {
+            variables: self
+                .columns
+                .iter()
+                .enumerate()
+                .map(|(i, c)| VariableInfo::real(c, i as u32, Causality::Output, "", None))
+                .collect(),
+            ports: Vec::new(),
+            can_save_state: true,
+        }
+    }
+    fn setup_experiment(
+        &mut self,
+        start_time: f64,
+        _stop: Option<f64>,
+        _tol: Option<f64>,
+    ) -> Result<(), UnitError> {
+        self.now = start_time;
+        Ok(())
+    }
+    fn enter_initialization(&mut self) -> Result<(), UnitError> {
+        Ok(())
+    }
+    fn exit_initialization(&mut self) -> Result<(), UnitError> {
+        Ok(())
+    }
+    fn set_real(&mut self, vrs: &[u32], _values: &[f64]) -> Result<(), UnitError> {
+        if vrs.is_empty() {
+            Ok(())
+        } else {
+            Err(UnitError::error("a table has no inputs"))
+        }
+    }
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), UnitError> {
+        let t = self.now;
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            if vr as usize >= self.columns.len() {
+                return Err(UnitError::error(format!(
+                    "table '{}' has no column with reference {vr}",
+                    self.name
+                )));
+            }
+            *o = self.value_at(vr as usize, t);
+        }
+        Ok(())
+    }
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
+        self.now = t + h;
+        Ok(())
+    }
+    fn save_state(&mut self) -> Result<(), UnitError> {
+        Ok(())
+    }
+    fn restore_state(&mut self) -> Result<(), UnitError> {
+        // The only state is the clock, which the master sets again by the next do_step;
+        // `now` is restored from the step's start time there.
+        Ok(())
+    }
+    fn reset(&mut self) -> Result<(), UnitError> {
+        self.cursor = 0;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_and_step_interpolation() {
+        let mut t = TableUnit::new(
+            "c",
+            vec!["v".into()],
+            vec![0.0, 1.0, 3.0],
+            vec![vec![0.0, 2.0, 4.0]],
+            Interpolation::Linear,
+        )
+        .unwrap();
+        assert_eq!(t.value_at(0, -1.0), 0.0);
+        assert!((t.value_at(0, 0.5) - 1.0).abs() < 1e-15);
+        assert!((t.value_at(0, 2.0) - 3.0).abs() < 1e-15);
+        assert_eq!(t.value_at(0, 9.0), 4.0);
+        assert!(
+            (t.value_at(0, 0.25) - 0.5).abs() < 1e-15,
+            "cursor must rewind"
+        );
+        let mut s = TableUnit::new(
+            "c",
+            vec!["v".into()],
+            vec![0.0, 1.0, 3.0],
+            vec![vec![0.0, 2.0, 4.0]],
+            Interpolation::Step,
+        )
+        .unwrap();
+        assert_eq!(s.value_at(0, 0.99), 0.0);
+        assert_eq!(s.value_at(0, 1.0), 2.0);
+        assert_eq!(s.value_at(0, 2.9), 2.0);
+    }
+
+    #[test]
+    fn rejects_non_increasing_time() {
+        let e = TableUnit::new(
+            "c",
+            vec!["v".into()],
+            vec![0.0, 0.0],
+            vec![vec![1.0, 2.0]],
+            Interpolation::Linear,
+        )
+        .unwrap_err();
+        assert!(e.contains("increase strictly"), "{e}");
+    }
+}
