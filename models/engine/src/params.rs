@@ -39,7 +39,7 @@ pub struct EngineParams {
     /// friction element (N·m). 20 N·m (range 15–25); conf C. With it the Willans line
     /// gives idle fuel ≈ 0.33 g/s as parameters.md states.
     pub accessory_torque: f64,
-    /// `B_omega_s`: speed below which friction fades linearly-smoothly to zero through
+    /// `B_omega_s`: speed below which friction fades smoothly to zero through
     /// tanh(ω/ω_s), so that a stopped crank does not chatter (rad/s). 1 rad/s; numerical.
     pub friction_smoothing_speed: f64,
     /// `eta_i`: indicated efficiency of the Willans line ṁ_f = T_i·ω/(η_i·LHV) (-).

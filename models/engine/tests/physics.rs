@@ -12,7 +12,10 @@ fn rpm(sim: &EngineSim) -> f64 {
 }
 
 fn engine_at(start_rpm: f64, throttle: f64, load: f64) -> EngineSim {
-    let mut sim = EngineSim::new(EngineParams { omega_start: start_rpm * RAD_S_PER_RPM, ..EngineParams::default() });
+    let mut sim = EngineSim::new(EngineParams {
+        omega_start: start_rpm * RAD_S_PER_RPM,
+        ..EngineParams::default()
+    });
     sim.inputs.throttle = throttle;
     sim.inputs.load_torque = load;
     sim.initialize().expect("default engine initializes");
@@ -39,8 +42,16 @@ fn full_throttle_holds_1500_rpm_against_the_curve_a_torque() {
     // Started in steady state at the peak-torque point with a constant 732 N·m load.
     let mut sim = engine_at(1500.0, 1.0, 732.0);
     run(&mut sim, 10.0, 1e-2, |_, _| {});
-    assert!((rpm(&sim) - 1500.0).abs() < 0.5, "speed drifted to {} rpm", rpm(&sim));
-    assert!((sim.current().brake_torque - 732.0).abs() < 0.5, "brake torque {}", sim.current().brake_torque);
+    assert!(
+        (rpm(&sim) - 1500.0).abs() < 0.5,
+        "speed drifted to {} rpm",
+        rpm(&sim)
+    );
+    assert!(
+        (sim.current().brake_torque - 732.0).abs() < 0.5,
+        "brake torque {}",
+        sim.current().brake_torque
+    );
 }
 
 #[test]
@@ -49,11 +60,25 @@ fn full_throttle_on_a_dyno_settles_at_1500_rpm_from_below() {
     // 1300 rpm, the engine must find the crossing (turbo lag included).
     let target = 1500.0 * RAD_S_PER_RPM;
     let mut sim = engine_at(1300.0, 1.0, 600.0);
-    run(&mut sim, 20.0, 1e-2, |_, s| s.inputs.load_torque = 732.0 + 20.0 * (s.state()[OMEGA] - target));
-    assert!((rpm(&sim) - 1500.0).abs() < 1.0, "settled at {} rpm", rpm(&sim));
-    assert!((sim.current().brake_torque - 732.0).abs() < 1.0, "brake torque {}", sim.current().brake_torque);
+    run(&mut sim, 20.0, 1e-2, |_, s| {
+        s.inputs.load_torque = 732.0 + 20.0 * (s.state()[OMEGA] - target)
+    });
+    assert!(
+        (rpm(&sim) - 1500.0).abs() < 1.0,
+        "settled at {} rpm",
+        rpm(&sim)
+    );
+    assert!(
+        (sim.current().brake_torque - 732.0).abs() < 1.0,
+        "brake torque {}",
+        sim.current().brake_torque
+    );
     // Boost saturates at the wastegate and the smoke limit is not active in steady state.
-    assert!((sim.state()[BOOST] - 1.35e5).abs() < 1e2, "boost {}", sim.state()[BOOST]);
+    assert!(
+        (sim.state()[BOOST] - 1.35e5).abs() < 1e2,
+        "boost {}",
+        sim.state()[BOOST]
+    );
     assert!(sim.current().fuel_smoke_limit > sim.state()[FUEL] * 1.2);
 }
 
@@ -64,10 +89,17 @@ fn bsfc_at_peak_torque_is_in_the_willans_range() {
     let ev = sim.current();
     let brake_power = ev.brake_torque * sim.state()[OMEGA];
     let bsfc = ev.fuel_rate / brake_power * 3.6e9; // g/kWh
-    println!("BSFC at 732 N.m / 1500 rpm: {bsfc:.2} g/kWh, fuel per injection {:.2} mg", sim.state()[FUEL] * 1e6);
+    println!(
+        "BSFC at 732 N.m / 1500 rpm: {bsfc:.2} g/kWh, fuel per injection {:.2} mg",
+        sim.state()[FUEL] * 1e6
+    );
     assert!((210.0..235.0).contains(&bsfc), "BSFC {bsfc} g/kWh");
     // parameters.md §3: about 70 mg per injection at peak torque.
-    assert!((65e-6..75e-6).contains(&sim.state()[FUEL]), "fuel per injection {}", sim.state()[FUEL]);
+    assert!(
+        (65e-6..75e-6).contains(&sim.state()[FUEL]),
+        "fuel per injection {}",
+        sim.state()[FUEL]
+    );
 }
 
 #[test]
@@ -81,9 +113,19 @@ fn no_load_full_throttle_settles_at_high_idle() {
             late_peak = late_peak.max(rpm(s));
         }
     });
-    println!("no-load WOT: settled {:.3} rpm, transient peak {peak:.1} rpm", rpm(&sim));
-    assert!((rpm(&sim) - 2850.0).abs() < 2.0, "settled at {} rpm", rpm(&sim));
-    assert!(late_peak < 2852.0, "above high idle after settling: {late_peak} rpm");
+    println!(
+        "no-load WOT: settled {:.3} rpm, transient peak {peak:.1} rpm",
+        rpm(&sim)
+    );
+    assert!(
+        (rpm(&sim) - 2850.0).abs() < 2.0,
+        "settled at {} rpm",
+        rpm(&sim)
+    );
+    assert!(
+        late_peak < 2852.0,
+        "above high idle after settling: {late_peak} rpm"
+    );
     // The free-revving flare overshoots by less than the droop-to-fuel-cut margin.
     assert!(peak < 2950.0, "transient peak {peak} rpm");
 }
@@ -94,10 +136,24 @@ fn zero_throttle_zero_load_idles_at_700_rpm_on_0_33_g_per_s() {
     let mut lowest = f64::INFINITY;
     run(&mut sim, 15.0, 1e-2, |_, s| lowest = lowest.min(rpm(s)));
     let fuel_rate = sim.current().fuel_rate;
-    println!("idle: {:.3} rpm, fuel {:.4} g/s, undershoot to {lowest:.1} rpm", rpm(&sim), fuel_rate * 1e3);
-    assert!((rpm(&sim) - 700.0).abs() < 1.0, "idle speed {} rpm", rpm(&sim));
-    assert!(lowest > 600.0, "idle governor let the engine sag to {lowest} rpm");
-    assert!((fuel_rate - 0.33e-3).abs() < 0.2 * 0.33e-3, "idle fuel {fuel_rate} kg/s");
+    println!(
+        "idle: {:.3} rpm, fuel {:.4} g/s, undershoot to {lowest:.1} rpm",
+        rpm(&sim),
+        fuel_rate * 1e3
+    );
+    assert!(
+        (rpm(&sim) - 700.0).abs() < 1.0,
+        "idle speed {} rpm",
+        rpm(&sim)
+    );
+    assert!(
+        lowest > 600.0,
+        "idle governor let the engine sag to {lowest} rpm"
+    );
+    assert!(
+        (fuel_rate - 0.33e-3).abs() < 0.2 * 0.33e-3,
+        "idle fuel {fuel_rate} kg/s"
+    );
 }
 
 #[test]
@@ -108,7 +164,11 @@ fn idle_governor_holds_700_rpm_against_a_stalled_torque_converter() {
         s.inputs.load_torque = stall_load(s);
         lowest = lowest.min(rpm(s));
     });
-    assert!((rpm(&sim) - 700.0).abs() < 1.0, "idle speed {} rpm", rpm(&sim));
+    assert!(
+        (rpm(&sim) - 700.0).abs() < 1.0,
+        "idle speed {} rpm",
+        rpm(&sim)
+    );
     assert!(lowest > 550.0, "sagged to {lowest} rpm");
 }
 
@@ -116,8 +176,14 @@ fn idle_governor_holds_700_rpm_against_a_stalled_torque_converter() {
 fn stall_speed_against_the_torque_converter_is_near_1990_rpm() {
     // parameters.md §4: K0 = 75 gives stall ≈ 1990 rpm at ≈ 700 N·m on curve A.
     let mut sim = engine_at(700.0, 1.0, 0.0);
-    run(&mut sim, 8.0, 1e-3, |_, s| s.inputs.load_torque = stall_load(s));
-    assert!((rpm(&sim) - 1990.0).abs() < 15.0, "stall speed {} rpm", rpm(&sim));
+    run(&mut sim, 8.0, 1e-3, |_, s| {
+        s.inputs.load_torque = stall_load(s)
+    });
+    assert!(
+        (rpm(&sim) - 1990.0).abs() < 15.0,
+        "stall speed {} rpm",
+        rpm(&sim)
+    );
 }
 
 /// Throttle and load varying in a way that exercises every controller branch: idle, tip-in
@@ -132,7 +198,11 @@ fn varied_run(sim: &mut EngineSim, dt: f64) {
             _ => 0.0,
         };
         let tc = stall_load(s);
-        s.inputs.load_torque = if (12.0..16.0).contains(&t) { 0.2 * tc } else { tc + 50.0 * (7.0 * t).sin() };
+        s.inputs.load_torque = if (12.0..16.0).contains(&t) {
+            0.2 * tc
+        } else {
+            tc + 50.0 * (7.0 * t).sin()
+        };
     });
 }
 
@@ -147,14 +217,20 @@ fn energy_balance_residual_is_below_half_a_percent_of_activity() {
         let n = (30.0 / dt) as usize;
         for k in 0..n {
             let t = k as f64 * dt;
-            sim.inputs.throttle = if (2.0..8.0).contains(&t) || (12.0..16.0).contains(&t) { 1.0 } else { 0.2 * (t).sin().max(0.0) };
+            sim.inputs.throttle = if (2.0..8.0).contains(&t) || (12.0..16.0).contains(&t) {
+                1.0
+            } else {
+                0.2 * (t).sin().max(0.0)
+            };
             sim.inputs.load_torque = stall_load(&sim) + 50.0 * (7.0 * t).sin();
             sim.advance(dt).unwrap();
             residual += sim.power_residual().abs() * dt;
         }
         let activity = sim.meter(J).activity + sim.meter(B).activity;
         let ratio = residual / activity;
-        println!("{method:?}: integral |residual| = {residual:.3e} J, activity = {activity:.4e} J, ratio {ratio:.3e}");
+        println!(
+            "{method:?}: integral |residual| = {residual:.3e} J, activity = {activity:.4e} J, ratio {ratio:.3e}"
+        );
         assert!(activity > 1e5, "activity {activity}");
         assert!(ratio < 5e-3, "{method:?}: residual ratio {ratio}");
     }
@@ -208,12 +284,21 @@ fn euler_and_rk4_converge_to_the_same_solution() {
         if previous.is_finite() {
             // First order: halving the step halves the error.
             let ratio = previous / err_e;
-            assert!((1.6..2.5).contains(&ratio), "Euler error ratio {ratio} at h = {h}");
+            assert!(
+                (1.6..2.5).contains(&ratio),
+                "Euler error ratio {ratio} at h = {h}"
+            );
         }
-        assert!(err_r < 0.1 * err_e, "RK4 not clearly more accurate than Euler at h = {h}");
+        assert!(
+            err_r < 0.1 * err_e,
+            "RK4 not clearly more accurate than Euler at h = {h}"
+        );
         previous = err_e;
     }
-    assert!(previous < 0.1, "Euler at 0.625 ms still {previous} rad/s off");
+    assert!(
+        previous < 0.1,
+        "Euler at 0.625 ms still {previous} rad/s off"
+    );
 }
 
 #[test]
@@ -230,7 +315,10 @@ fn large_internal_steps_stay_stable_up_to_the_documented_limits() {
                 late_dev = late_dev.max((rpm(s) - 2850.0).abs());
             }
         });
-        assert!(late_dev < 2.0, "{method:?} at h = {h}: still {late_dev} rpm away from high idle");
+        assert!(
+            late_dev < 2.0,
+            "{method:?} at h = {h}: still {late_dev} rpm away from high idle"
+        );
     }
     // Beyond the limit Euler diverges, reported as an error, never as NaN outputs.
     let mut sim = engine_at(700.0, 1.0, 0.0);
@@ -244,7 +332,10 @@ fn large_internal_steps_stay_stable_up_to_the_documented_limits() {
         }
     }
     let e = failed.expect("Euler at 100 ms diverges at high idle");
-    assert!(e.contains("non-finite") && e.contains("internal_step"), "{e}");
+    assert!(
+        e.contains("non-finite") && e.contains("internal_step"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -264,17 +355,26 @@ fn removing_friction_runs_with_zero_friction_power() {
     sim.removed.set(B, true);
     sim.initialize().unwrap();
     run(&mut sim, 10.0, 1e-2, |_, _| {});
-    assert!((rpm(&sim) - 700.0).abs() < 1.0, "idle without friction {} rpm", rpm(&sim));
+    assert!(
+        (rpm(&sim) - 700.0).abs() < 1.0,
+        "idle without friction {} rpm",
+        rpm(&sim)
+    );
 }
 
 #[test]
 fn removing_the_crank_inertia_is_rejected_naming_it() {
     let mut sim = EngineSim::default();
     sim.removed.set(J, true);
-    let err = sim.initialize().expect_err("massless crank with torque input is ill-posed");
+    let err = sim
+        .initialize()
+        .expect_err("massless crank with torque input is ill-posed");
     assert!(err.0.contains("Engine\\J"), "{}", err.0);
     assert!(err.0.contains("crankshaft"), "{}", err.0);
-    assert!(sim.advance(1e-3).is_err(), "an uninitialized engine must not step");
+    assert!(
+        sim.advance(1e-3).is_err(),
+        "an uninitialized engine must not step"
+    );
 }
 
 #[test]
@@ -297,23 +397,39 @@ fn clone_and_serialized_state_continue_bit_identically() {
         for (a, b) in sim.state().iter().zip(other.state()) {
             assert_eq!(a.to_bits(), b.to_bits());
         }
-        assert_eq!(sim.meter(J).activity.to_bits(), other.meter(J).activity.to_bits());
-        assert_eq!(sim.power_residual().to_bits(), other.power_residual().to_bits());
+        assert_eq!(
+            sim.meter(J).activity.to_bits(),
+            other.meter(J).activity.to_bits()
+        );
+        assert_eq!(
+            sim.power_residual().to_bits(),
+            other.power_residual().to_bits()
+        );
     }
 }
 
 #[test]
 fn bad_parameters_and_steps_are_rejected_with_names() {
-    let mut sim = EngineSim::new(EngineParams { j: -1.0, ..EngineParams::default() });
+    let mut sim = EngineSim::new(EngineParams {
+        j: -1.0,
+        ..EngineParams::default()
+    });
     assert!(sim.initialize().unwrap_err().0.contains("`J`"));
-    let mut sim = EngineSim::new(EngineParams { fuel_cut_speed: 100.0, ..EngineParams::default() });
+    let mut sim = EngineSim::new(EngineParams {
+        fuel_cut_speed: 100.0,
+        ..EngineParams::default()
+    });
     assert!(sim.initialize().unwrap_err().0.contains("fuel_cut_speed"));
     let mut sim = EngineSim::default();
     sim.internal_step = 0.0;
     assert!(sim.initialize().unwrap_err().0.contains("internal_step"));
     let mut sim = EngineSim::default();
     sim.initialize().unwrap();
-    assert!(sim.advance(1.5e-3).unwrap_err().contains("not an integer multiple"));
+    assert!(
+        sim.advance(1.5e-3)
+            .unwrap_err()
+            .contains("not an integer multiple")
+    );
     sim.inputs.load_torque = f64::NAN;
     assert!(sim.advance(1e-3).unwrap_err().contains("load_torque"));
 }
