@@ -56,6 +56,7 @@ impl Drop for Component {
         // once, here, when no `Instance` or `FmuState` refers to it any more. The log
         // state and callbacks it may use during the call are still alive.
         unsafe { (self.fmu.library.api.free_instance)(self.raw) };
+        self.fmu.live_instances.fetch_sub(1, Ordering::AcqRel);
     }
 }
 
@@ -242,6 +243,21 @@ pub(crate) fn instantiate(
     }
     let name_c =
         CString::new(name).map_err(|_| invalid("the instance name contains a NUL byte"))?;
+    let once_only = fmu
+        .description
+        .co_simulation
+        .as_ref()
+        .and_then(|cs| cs.can_be_instantiated_only_once_per_process)
+        .unwrap_or(false);
+    // Counted before the call so that two threads cannot both pass the check.
+    let alive_before = fmu.live_instances.fetch_add(1, Ordering::AcqRel);
+    let uncount = || fmu.live_instances.fetch_sub(1, Ordering::AcqRel);
+    if once_only && alive_before > 0 {
+        uncount();
+        return Err(invalid(
+            "the FMU declares canBeInstantiatedOnlyOncePerProcess and an instance of it is still alive",
+        ));
+    }
     let log = Box::new(LogState::new(name));
     let callbacks = Box::new(fmi2CallbackFunctions {
         logger: Some(crate::logger::proper_fmi2_logger),
@@ -265,6 +281,7 @@ pub(crate) fn instantiate(
         )
     };
     if raw.is_null() {
+        uncount();
         return Err(ImportError::InstantiateFailed {
             instance: name.to_owned(),
             log: log.snapshot(),
@@ -520,6 +537,98 @@ impl Instance {
             unsafe { (api.get_real_status)(c, fmi2StatusKind::fmi2LastSuccessfulTime, &mut time) }
         })?;
         Ok(time)
+    }
+
+    /// `fmi2GetBooleanStatus(fmi2Terminated)`: whether the slave wants the simulation to end.
+    pub fn terminated(&mut self) -> Result<bool, ImportError> {
+        let mut terminated = fmi2False;
+        self.component.call("fmi2GetBooleanStatus", |api, c| {
+            // SAFETY: `terminated` is a valid out pointer; `c` is live and gated.
+            unsafe { (api.get_boolean_status)(c, fmi2StatusKind::fmi2Terminated, &mut terminated) }
+        })?;
+        Ok(terminated != fmi2False)
+    }
+
+    /// `fmi2GetDirectionalDerivative`: `dv_unknown = J * dv_known` for the Jacobian of
+    /// `unknowns` with respect to `knowns` (if the FMU provides directional derivatives).
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<(), ImportError> {
+        const FUNCTION: &str = "fmi2GetDirectionalDerivative";
+        self.component
+            .check_lengths(FUNCTION, knowns.len(), dv_known.len())?;
+        self.component
+            .check_lengths(FUNCTION, unknowns.len(), dv_unknown.len())?;
+        self.component.call(FUNCTION, |api, c| {
+            // SAFETY: each value slice has the length of its reference slice; all outlive the call.
+            unsafe {
+                (api.get_directional_derivative)(
+                    c,
+                    unknowns.as_ptr(),
+                    unknowns.len(),
+                    knowns.as_ptr(),
+                    knowns.len(),
+                    dv_known.as_ptr(),
+                    dv_unknown.as_mut_ptr(),
+                )
+            }
+        })
+    }
+
+    /// `fmi2SetRealInputDerivatives`: the `orders[i]`-th time derivative of input `vrs[i]`.
+    pub fn set_real_input_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> Result<(), ImportError> {
+        const FUNCTION: &str = "fmi2SetRealInputDerivatives";
+        self.component
+            .check_lengths(FUNCTION, vrs.len(), orders.len())?;
+        self.component
+            .check_lengths(FUNCTION, vrs.len(), values.len())?;
+        self.component.call(FUNCTION, |api, c| {
+            // SAFETY: the three slices have `vrs.len()` elements and outlive the call.
+            unsafe {
+                (api.set_real_input_derivatives)(
+                    c,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    orders.as_ptr(),
+                    values.as_ptr(),
+                )
+            }
+        })
+    }
+
+    /// `fmi2GetRealOutputDerivatives`: the `orders[i]`-th time derivative of output `vrs[i]`.
+    pub fn get_real_output_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        out: &mut [f64],
+    ) -> Result<(), ImportError> {
+        const FUNCTION: &str = "fmi2GetRealOutputDerivatives";
+        self.component
+            .check_lengths(FUNCTION, vrs.len(), orders.len())?;
+        self.component
+            .check_lengths(FUNCTION, vrs.len(), out.len())?;
+        self.component.call(FUNCTION, |api, c| {
+            // SAFETY: the three slices have `vrs.len()` elements and outlive the call.
+            unsafe {
+                (api.get_real_output_derivatives)(
+                    c,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    orders.as_ptr(),
+                    out.as_mut_ptr(),
+                )
+            }
+        })
     }
 
     /// `fmi2GetFMUstate`: saves the instance's state.

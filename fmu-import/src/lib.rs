@@ -39,7 +39,7 @@ use std::collections::HashMap;
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 use model_description::{ModelDescription, ScalarVariable};
 use tempfile::TempDir;
@@ -76,6 +76,8 @@ pub(crate) struct FmuInner {
     /// Set when any instance returned fmi2Fatal: the standard says all instances of the
     /// model are then corrupted.
     fatal: AtomicBool,
+    /// Instances created and not yet freed (for `canBeInstantiatedOnlyOncePerProcess`).
+    live_instances: AtomicUsize,
     source: PathBuf,
     location: Location,
 }
@@ -184,6 +186,7 @@ impl Fmu {
                 guid,
                 resources_uri,
                 fatal: AtomicBool::new(false),
+                live_instances: AtomicUsize::new(0),
                 source: path.to_owned(),
                 location,
             }),
@@ -192,6 +195,11 @@ impl Fmu {
 
     pub(crate) fn from_inner(inner: Arc<FmuInner>) -> Fmu {
         Fmu { inner }
+    }
+
+    /// The path given to `Fmu::open`.
+    pub fn source(&self) -> &Path {
+        &self.inner.source
     }
 
     /// The parsed model description.

@@ -57,6 +57,7 @@ fn stepping_follows_the_fixture_and_the_variadic_log_arrives_formatted() {
     assert_eq!(vrs, [0, 1]);
 
     let mut slave = ready(&fmu, "stepper", true);
+    assert!(!slave.terminated().unwrap());
     let mut xk = [f64::NAN; 2];
     slave.get_real(&vrs, &mut xk).unwrap();
     // k = 2.5 was read by the C code from resources/data.txt through the resource URI.
@@ -72,6 +73,7 @@ fn stepping_follows_the_fixture_and_the_variadic_log_arrives_formatted() {
     slave.get_integer(&[0], &mut n).unwrap();
     assert_eq!(n, [8]);
     assert_eq!(slave.last_successful_time().unwrap(), 1.0);
+    assert!(slave.terminated().unwrap());
 
     let log = slave.log_messages();
     assert_eq!(
@@ -116,7 +118,10 @@ fn every_type_round_trips_and_length_mismatches_are_errors() {
 
     let long_label = "ü".repeat(3000); // 6000 bytes: longer than the shim's stack buffer
     slave.set_string(&[0], &[&long_label]).unwrap();
-    assert_eq!(slave.get_string(&[0]).unwrap(), std::slice::from_ref(&long_label));
+    assert_eq!(
+        slave.get_string(&[0]).unwrap(),
+        std::slice::from_ref(&long_label)
+    );
     assert_eq!(
         slave.log_messages().last().unwrap(),
         &format!("logEvents: label set to {long_label}")
@@ -176,6 +181,23 @@ fn every_type_round_trips_and_length_mismatches_are_errors() {
         }
         other => panic!("expected Call, got {other:?}"),
     }
+    // A function the fixture does not provide: its error message comes along.
+    let error = slave
+        .directional_derivative(&[0], &[1], &[1.0], &mut [0.0])
+        .unwrap_err();
+    assert!(
+        error
+            .to_string()
+            .ends_with("logStatusError: fmi2GetDirectionalDerivative is not provided"),
+        "{error}"
+    );
+    assert!(
+        slave
+            .directional_derivative(&[0], &[1], &[], &mut [0.0])
+            .is_err()
+    );
+    assert!(slave.terminated().unwrap()); // n = 41 >= 3 (set above)
+
     // An error does not make the instance unusable (only Fatal does).
     slave.get_real(&[0], &mut real[..1]).unwrap();
     assert_eq!(real[0], 1.25);
@@ -520,4 +542,34 @@ fn instances_of_one_fmu_are_independent_and_can_run_on_threads() {
         .collect();
     let xs: Vec<f64> = handles.into_iter().map(|h| h.join().unwrap()).collect();
     assert_eq!(xs, [62.5, 125.0, 187.5, 250.0]); // 100 * 2.5 * h
+}
+
+#[test]
+fn a_once_per_process_fmu_refuses_a_second_live_instance() {
+    let root = extraction_root();
+    let xml = common::description().replace(
+        r#"canSerializeFMUstate="true"/>"#,
+        r#"canSerializeFMUstate="true" canBeInstantiatedOnlyOncePerProcess="true"/>"#,
+    );
+    let (_input, path) = common::mini_fmu_with(&xml, &common::mini_binary("mini", &[]));
+    let fmu = Fmu::open_with(&path, &options(&root)).unwrap();
+    let first = fmu.instantiate("first", false).unwrap();
+    let error = fmu.instantiate("second", false).unwrap_err();
+    assert!(
+        error
+            .to_string()
+            .contains("canBeInstantiatedOnlyOncePerProcess"),
+        "{error}"
+    );
+    drop(first);
+    fmu.instantiate("third", false).unwrap();
+}
+
+#[test]
+fn handles_can_move_between_threads() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<Fmu>();
+    send_sync::<Instance>();
+    send_sync::<fmu_import::FmuState>();
+    send_sync::<ImportError>();
 }
