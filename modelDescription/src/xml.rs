@@ -5,6 +5,7 @@
 //! Text content, comments, processing instructions, CDATA and the document type are
 //! dropped: nothing in an FMI 2.0 model description carries meaning in text.
 
+use quick_xml::events::attributes::AttrError;
 use quick_xml::events::{BytesStart, Event};
 
 /// An element with its attributes and child elements.
@@ -147,10 +148,7 @@ fn element(offset: usize, tag: &BytesStart<'_>) -> Result<Element, XmlError> {
     let raw: &[u8] = tag.as_ref();
     let mut attributes = Vec::new();
     for attr in tag.attributes() {
-        let attr = attr.map_err(|e| XmlError {
-            offset,
-            message: format!("malformed attribute in `<{name}>`: {e}"),
-        })?;
+        let attr = attr.map_err(|e| attribute_error(offset, &name, raw, e))?;
         let key = String::from_utf8_lossy(attr.key.as_ref()).into_owned();
         // `tag` starts one byte after `<`.
         let attr_offset = offset + 1 + find_attribute(raw, key.as_bytes()).unwrap_or(0);
@@ -179,6 +177,46 @@ fn element(offset: usize, tag: &BytesStart<'_>) -> Result<Element, XmlError> {
         children: Vec::new(),
         offset,
     })
+}
+
+/// A malformed attribute, positioned at the offending byte and described in words.
+fn attribute_error(tag_offset: usize, tag: &str, raw: &[u8], e: AttrError) -> XmlError {
+    // quick-xml counts positions from the byte after `<`.
+    let at = |pos: usize| tag_offset + 1 + pos;
+    let (offset, message) = match e {
+        AttrError::Duplicated(pos, _) => {
+            let key: String = raw[pos.min(raw.len())..]
+                .iter()
+                .take_while(|b| !b.is_ascii_whitespace() && **b != b'=')
+                .map(|&b| char::from(b))
+                .collect();
+            (at(pos), format!("duplicate attribute `{key}` on `<{tag}>`"))
+        }
+        AttrError::UnquotedValue(pos) => (
+            at(pos),
+            format!("attribute value in `<{tag}>` is not in quotes"),
+        ),
+        AttrError::ExpectedEq(pos) => (
+            at(pos),
+            format!("expected `=` after the attribute name in `<{tag}>`"),
+        ),
+        AttrError::ExpectedValue(pos) => (
+            at(pos),
+            format!("expected a quoted value after `=` in `<{tag}>`"),
+        ),
+        AttrError::ExpectedQuote(pos, _) => (
+            at(pos),
+            format!("unterminated attribute value in `<{tag}>`"),
+        ),
+        other => (
+            tag_offset,
+            format!("malformed attribute in `<{tag}>`: {other}"),
+        ),
+    };
+    XmlError {
+        offset,
+        message: format!("malformed XML: {message}"),
+    }
 }
 
 /// Position of attribute `key` inside the raw tag content (name and attributes), i.e. an
