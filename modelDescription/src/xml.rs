@@ -208,10 +208,6 @@ fn attribute_error(tag_offset: usize, tag: &str, raw: &[u8], e: AttrError) -> Xm
             at(pos),
             format!("unterminated attribute value in `<{tag}>`"),
         ),
-        other => (
-            tag_offset,
-            format!("malformed attribute in `<{tag}>`: {other}"),
-        ),
     };
     XmlError {
         offset,
