@@ -83,6 +83,17 @@ fn stepping_follows_the_fixture_and_the_variadic_log_arrives_formatted() {
     assert_eq!(log.last().unwrap(), "logEvents: step 8");
     assert_eq!(log.len(), 9);
 
+    // Debug logging off: steps no longer log; reset brings the fixture back to x = 0.
+    slave.set_debug_logging(false, &[]).unwrap();
+    slave.do_step(1.0, h, true).unwrap();
+    assert_eq!(slave.log_messages().last().unwrap(), "logEvents: step 8");
+    slave.terminate().unwrap();
+    slave.reset().unwrap();
+    slave.get_real(&vrs, &mut xk).unwrap();
+    assert_eq!(xk, [0.0, 2.5]);
+    let error = slave.set_debug_logging(true, &["log\0Events"]).unwrap_err();
+    assert!(error.to_string().contains("NUL"), "{error}");
+
     let forwarded = recorder.0.lock().unwrap();
     assert!(
         forwarded.iter().any(|(target, level, text)| target == "fmu"

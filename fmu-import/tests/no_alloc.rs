@@ -53,6 +53,7 @@ fn set_step_get_do_not_allocate() {
 
     let mut out = [0.0; 2];
     let h = 1.0 / 1024.0;
+    let started = std::time::Instant::now();
     let before = allocations();
     for n in 0..10_000u32 {
         slave.set_real(&vrs[1..], &[2.0]).unwrap();
@@ -60,6 +61,11 @@ fn set_step_get_do_not_allocate() {
         slave.get_real(&vrs, &mut out).unwrap();
     }
     let during = allocations() - before;
+    let elapsed = started.elapsed();
+    eprintln!(
+        "set_real + do_step + get_real: {:.0} ns per iteration",
+        elapsed.as_nanos() as f64 / 10_000.0
+    );
     assert_eq!(
         during, 0,
         "{during} allocations in 10 000 set/step/get iterations"
