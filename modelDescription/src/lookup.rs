@@ -182,6 +182,47 @@ impl ModelDescription {
         Some(self.co_simulation.as_ref()?.model_identifier.as_str())
     }
 
+    /// The 1-based indices, ascending, that FMI 2.0 requires in
+    /// `ModelStructure/InitialUnknowns`: outputs with initial approx/calculated,
+    /// calculated parameters, and the continuous states and state derivatives (of
+    /// `Derivatives`) with initial approx/calculated.
+    pub fn required_initial_unknowns(&self) -> Vec<u32> {
+        let approx_or_calculated = |v: &ScalarVariable| {
+            matches!(
+                v.initial_or_default(),
+                Some(Initial::Approx | Initial::Calculated)
+            )
+        };
+        let mut required = std::collections::BTreeSet::new();
+        for (i, v) in self.model_variables.variables.iter().enumerate() {
+            if (v.causality() == Causality::Output && approx_or_calculated(v))
+                || v.causality() == Causality::CalculatedParameter
+            {
+                required.insert(i as u32 + 1);
+            }
+        }
+        for u in self
+            .model_structure
+            .derivatives
+            .iter()
+            .flat_map(|l| &l.unknowns)
+        {
+            let Some(derivative) = self.variable_at(u.index) else {
+                continue;
+            };
+            if approx_or_calculated(derivative) {
+                required.insert(u.index);
+            }
+            if let Some(state_index) = derivative.as_real().and_then(|r| r.derivative)
+                && let Some(state) = self.variable_at(state_index)
+                && approx_or_calculated(state)
+            {
+                required.insert(state_index);
+            }
+        }
+        required.into_iter().collect()
+    }
+
     /// Replaces (or with `None` removes) the `proper` energy annotation, keeping other
     /// tools' annotations.
     pub fn set_energy(&mut self, energy: Option<EnergyAnnotation>) {
@@ -276,6 +317,31 @@ impl ModelDescription {
                 &out.model_variables.variables,
             ),
         };
+
+        // A removed state turns its derivative into an ordinary local, which then leaves
+        // InitialUnknowns; keep exactly the required set (a newly required entry, which
+        // cannot happen by removal alone, would get "depends on all knowns").
+        let required = out.required_initial_unknowns();
+        let mut initial: Vec<Unknown> = out
+            .model_structure
+            .initial_unknowns
+            .take()
+            .map(|l| l.unknowns)
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|u| required.contains(&u.index))
+            .collect();
+        for index in &required {
+            if !initial.iter().any(|u| u.index == *index) {
+                initial.push(Unknown {
+                    index: *index,
+                    ..Default::default()
+                });
+            }
+        }
+        initial.sort_by_key(|u| u.index);
+        out.model_structure.initial_unknowns =
+            (!initial.is_empty()).then_some(UnknownList { unknowns: initial });
 
         if let Some(energy) = self.energy() {
             out.set_energy(Some(filter_energy(energy, names)));

@@ -720,35 +720,7 @@ impl ModelDescription {
         // InitialUnknowns: exactly outputs and calculated parameters with initial
         // approx/calculated, plus states and state derivatives with initial approx/calculated;
         // sorted by index.
-        let mut expected: HashSet<u32> = HashSet::new();
-        let approx_or_calculated = |v: &ScalarVariable| {
-            matches!(
-                v.initial_or_default(),
-                Some(Initial::Approx | Initial::Calculated)
-            )
-        };
-        for (i, v) in vars.iter().enumerate() {
-            let index = i as u32 + 1;
-            if (v.causality() == Causality::Output && approx_or_calculated(v))
-                || v.causality() == Causality::CalculatedParameter
-            {
-                expected.insert(index);
-            }
-        }
-        for u in ms.derivatives.iter().flat_map(|l| &l.unknowns) {
-            let Some(der) = self.variable_at(u.index) else {
-                continue;
-            };
-            if approx_or_calculated(der) {
-                expected.insert(u.index);
-            }
-            if let Some(state_index) = der.as_real().and_then(|r| r.derivative)
-                && let Some(state) = self.variable_at(state_index)
-                && approx_or_calculated(state)
-            {
-                expected.insert(state_index);
-            }
-        }
+        let expected: HashSet<u32> = self.required_initial_unknowns().into_iter().collect();
         let actual: Vec<u32> = ms
             .initial_unknowns
             .iter()
