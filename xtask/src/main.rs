@@ -95,12 +95,84 @@ fn fmus() -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
+/// Creates (once) `target/venv` with the pinned Python test tools; returns its python.
+fn venv(root: &Path) -> Result<PathBuf> {
+    let dir = target_dir(root).join("venv");
+    let python = dir.join("bin").join("python");
+    let requirements = root.join("tests/python/requirements.txt");
+    let stamp = dir.join("requirements.installed");
+    let wanted = std::fs::read_to_string(&requirements)
+        .with_context(|| format!("cannot read {}", requirements.display()))?;
+    if std::fs::read_to_string(&stamp).ok().as_deref() == Some(wanted.as_str()) && python.exists() {
+        return Ok(python);
+    }
+    let system_python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    run(Command::new(&system_python)
+        .args(["-m", "venv", "--clear"])
+        .arg(&dir))
+    .with_context(|| {
+        format!(
+            "creating the test venv with {system_python} (set PYTHON to choose another interpreter)"
+        )
+    })?;
+    run(Command::new(&python)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-r",
+        ])
+        .arg(&requirements))?;
+    std::fs::write(&stamp, wanted)?;
+    Ok(python)
+}
+
+/// The whole suite: FMUs, venv, cargo tests (with the FMU folder and python in the
+/// environment), formatting and lints.
+fn test(extra: &[String]) -> Result<()> {
+    let root = workspace_root();
+    let started = std::time::Instant::now();
+    fmus()?;
+    let python = venv(&root)?;
+    let fmu_dir = target_dir(&root).join("fmus");
+    run(cargo()
+        .current_dir(&root)
+        .args(["test", "--workspace", "--quiet"])
+        .args(extra)
+        .env("PROPER_FMUS", &fmu_dir)
+        .env("PROPER_PYTHON", &python))?;
+    run(cargo().current_dir(&root).args(["fmt", "--all", "--check"]))?;
+    run(cargo().current_dir(&root).args([
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--quiet",
+        "--",
+        "-D",
+        "warnings",
+    ]))?;
+    println!(
+        "cargo xtask test: all checks passed in {:.0} s",
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+const USAGE: &str = "usage:
+  cargo xtask fmus     build and package every model into target/fmus/
+  cargo xtask venv     create target/venv with the pinned Python test tools (fmpy, pythonfmu)
+  cargo xtask test     the whole suite: FMUs, venv, cargo test --workspace, fmt --check, clippy -D warnings";
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("fmus") => fmus().map(|_| ()),
+        Some("venv") => venv(&workspace_root()).map(|p| println!("{}", p.display())),
+        Some("test") => test(&args[1..]),
         _ => {
-            eprintln!("usage: cargo xtask fmus    build and package every model into target/fmus/");
+            eprintln!("{USAGE}");
             std::process::exit(2);
         }
     }

@@ -23,7 +23,6 @@ pub struct Dahlquist {
     pub x: f64,
     /// Time derivative of x (1/s).
     pub der_x: f64,
-    #[serde(skip)]
     scheme: Integrator,
 }
 

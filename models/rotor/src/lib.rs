@@ -67,9 +67,7 @@ pub struct Rotor {
     pub port_energy: f64,
     /// Port power minus element powers (W).
     pub power_residual: f64,
-    #[serde(skip)]
     config: RemovalSet,
-    #[serde(skip)]
     scheme: Integrator,
 }
 
