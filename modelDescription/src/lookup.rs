@@ -499,3 +499,87 @@ fn remap_dependencies(
     let kinds_out = u.dependencies_kind.as_ref().map(|_| new_kinds.join(" "));
     (Some(new_deps.join(" ")), kinds_out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn var(
+        causality: Option<Causality>,
+        variability: Option<Variability>,
+        initial: Option<Initial>,
+    ) -> ScalarVariable {
+        ScalarVariable {
+            name: "x".into(),
+            value_reference: 0,
+            description: None,
+            causality,
+            variability,
+            initial,
+            can_handle_multiple_set_per_time_instant: None,
+            kind: VariableKind::Real(RealVariable::default()),
+        }
+    }
+
+    #[test]
+    fn defaults_follow_the_fmi_2_table() {
+        use Causality as C;
+        use Initial as I;
+        use Variability as V;
+        let v = var(None, None, None);
+        assert_eq!((v.causality(), v.variability()), (C::Local, V::Continuous));
+        assert_eq!(v.initial_or_default(), Some(I::Calculated));
+        let table = [
+            (C::Output, V::Constant, Some(I::Exact)),
+            (C::Local, V::Constant, Some(I::Exact)),
+            (C::Parameter, V::Fixed, Some(I::Exact)),
+            (C::Parameter, V::Tunable, Some(I::Exact)),
+            (C::CalculatedParameter, V::Fixed, Some(I::Calculated)),
+            (C::CalculatedParameter, V::Tunable, Some(I::Calculated)),
+            (C::Local, V::Fixed, Some(I::Calculated)),
+            (C::Local, V::Tunable, Some(I::Calculated)),
+            (C::Output, V::Discrete, Some(I::Calculated)),
+            (C::Output, V::Continuous, Some(I::Calculated)),
+            (C::Local, V::Discrete, Some(I::Calculated)),
+            (C::Local, V::Continuous, Some(I::Calculated)),
+            (C::Input, V::Discrete, None),
+            (C::Input, V::Continuous, None),
+            (C::Independent, V::Continuous, None),
+            // illegal combinations have no default
+            (C::Parameter, V::Continuous, None),
+            (C::Input, V::Constant, None),
+        ];
+        for (c, v, expected) in table {
+            assert_eq!(
+                var(Some(c), Some(v), None).initial_or_default(),
+                expected,
+                "{c} {v}"
+            );
+        }
+        // An explicit initial wins.
+        assert_eq!(
+            var(Some(C::Output), None, Some(I::Exact)).initial_or_default(),
+            Some(I::Exact)
+        );
+    }
+
+    #[test]
+    fn base_types() {
+        let mut v = var(None, None, None);
+        assert_eq!(v.base_type(), BaseType::Real);
+        v.kind = VariableKind::Enumeration(EnumerationVariable {
+            declared_type: "E".into(),
+            ..Default::default()
+        });
+        assert_eq!(
+            v.base_type(),
+            BaseType::Integer,
+            "enumerations use fmi2GetInteger"
+        );
+        assert_eq!(v.declared_type(), Some("E"));
+        v.kind = VariableKind::Boolean(BooleanVariable::default());
+        assert_eq!(v.base_type(), BaseType::Boolean);
+        v.kind = VariableKind::String(StringVariable::default());
+        assert_eq!(v.base_type(), BaseType::String);
+    }
+}
