@@ -553,10 +553,18 @@ pub struct Eval {
     pub normal_load: [f64; 2],
     /// Traction forces front/rear (N); the constraint force when slip is removed.
     pub traction: [f64; 2],
+    /// Suspension spring deflection from its free length, front/rear (m); the static
+    /// value when the suspension is rigid.
+    pub susp_deflection: [f64; 2],
+    /// Tyre deflection from its free radius, front/rear (m); the static value when the
+    /// tyre is rigid.
+    pub tire_deflection: [f64; 2],
 }
 
 struct Vertical {
     q: Vec7,
+    susp_deflection: [f64; 2],
+    tire_deflection: [f64; 2],
     fz: [f64; 2],
     susp_damp_power: [f64; 2],
     tire_damp_power: [f64; 2],
@@ -701,6 +709,8 @@ impl Sim {
         let der = &self.der;
         let mut out = Vertical {
             q: [0.0; NP],
+            susp_deflection: [der.f_susp0[0] / der.k_susp[0], der.f_susp0[1] / der.k_susp[1]],
+            tire_deflection: [der.f_tire0[0] / der.k_tire[0], der.f_tire0[1] / der.k_tire[1]],
             fz: [0.0; 2],
             susp_damp_power: [0.0; 2],
             tire_damp_power: [0.0; 2],
@@ -720,6 +730,7 @@ impl Sim {
                 out.q[TH] += der.p[i] * f;
                 out.q[Z[i]] -= f;
                 out.susp_damp_power[i] = damp * rate;
+                out.susp_deflection[i] += comp;
                 out.preload_power += der.f_susp0[i] * rate;
             }
             if !self.cfg.rigid_tire[i] {
@@ -739,6 +750,7 @@ impl Sim {
                 out.q[Z[i]] += f;
                 out.fz[i] = f;
                 out.tire_damp_power[i] = (f - spring) * rate;
+                out.tire_deflection[i] += comp;
                 out.preload_power += der.f_tire0[i] * rate;
             }
         }
