@@ -10,8 +10,9 @@ fn scenario(method: Integrator, h: f64, tc: bool) -> (f64, f64, f64) {
     s.integrator = method;
     s.internal_step = h;
     s.initialize().unwrap();
-    let n = (20.0 / h).round() as usize;
+    let n = (25.0 / h).round() as usize;
     let mut max_dev: f64 = 0.0;
+    let mut idle_dev: f64 = 0.0;
     for k in 0..n {
         let t = k as f64 * h;
         let rpm = s.state()[OMEGA] / RAD_S_PER_RPM;
@@ -30,16 +31,15 @@ fn scenario(method: Integrator, h: f64, tc: bool) -> (f64, f64, f64) {
         if s.advance(h).is_err() {
             return (f64::NAN, f64::NAN, f64::NAN);
         }
+        if t > 22.0 {
+            idle_dev = idle_dev.max((s.state()[OMEGA] / RAD_S_PER_RPM - 700.0).abs());
+        }
         if t > 7.0 && t < 8.0 {
             max_dev = max_dev
                 .max((s.state()[OMEGA] / RAD_S_PER_RPM - if tc { 1986.0 } else { 2850.0 }).abs());
         }
     }
-    (
-        s.state()[OMEGA] / RAD_S_PER_RPM,
-        s.state()[FUEL_MASS],
-        max_dev,
-    )
+    (idle_dev, s.state()[FUEL_MASS], max_dev)
 }
 
 fn main() {
@@ -48,7 +48,7 @@ fn main() {
             for h in [1e-3, 1e-2, 2e-2, 3e-2, 4e-2, 5e-2, 1e-1, 2e-1] {
                 let (rpm, fuel, dev) = scenario(method, h, tc);
                 println!(
-                    "{method:?} tc {tc} h {h:e}: final rpm {rpm:.3} fuel {fuel:.6} kg, |rpm-target| in 7..8 s {dev:.2}"
+                    "{method:?} tc {tc} h {h:e}: |rpm-700| in 22..25 s {rpm:.3}, fuel {fuel:.6} kg, |rpm-target| in 7..8 s {dev:.2}"
                 );
             }
         }

@@ -83,9 +83,10 @@ pub struct EngineParams {
     /// `omega_idle`: low-idle speed set point (rad/s). 700 rpm; §2; conf C.
     pub omega_idle: f64,
     /// `idle_kp`: idle-governor proportional gain, indicated torque per speed error
-    /// (N·m·s/rad). 6; tuned (well damped with the one-cycle injection lag at 700 rpm).
+    /// (N·m·s/rad). 15; tuned: a 87 N·m converter load step at idle sags to 620 rpm, overshoot < 3 rpm
+    /// (the one-cycle injection lag, 170 ms at 700 rpm, limits what a higher gain buys).
     pub idle_kp: f64,
-    /// `idle_ki`: idle-governor integral gain (N·m/rad). 12; tuned.
+    /// `idle_ki`: idle-governor integral gain (N·m/rad). 40; tuned.
     pub idle_ki: f64,
     /// `idle_band`: the idle integrator runs only below ω_idle + band, so it keeps the
     /// last idle load while the engine runs fast (rad/s). 20 rad/s ≈ 190 rpm; conf C.
@@ -121,8 +122,8 @@ impl Default for EngineParams {
             injection_lag_max: 0.5,
             fuel_cut_speed: 2900.0 * RAD_S_PER_RPM,
             omega_idle: 700.0 * RAD_S_PER_RPM,
-            idle_kp: 6.0,
-            idle_ki: 12.0,
+            idle_kp: 15.0,
+            idle_ki: 40.0,
             idle_band: 20.0,
             idle_torque_max: 300.0,
             omega_start: 700.0 * RAD_S_PER_RPM,

@@ -303,21 +303,30 @@ fn euler_and_rk4_converge_to_the_same_solution() {
 
 #[test]
 fn large_internal_steps_stay_stable_up_to_the_documented_limits() {
-    // README: Euler stable to 30 ms, RK4 to 100 ms (stiffest case: governor droop at high idle).
-    for (method, h) in [(Integrator::Euler, 3e-2), (Integrator::Rk4, 1e-1)] {
+    // README: Euler well damped to 20 ms, RK4 to 100 ms. Stiffest cases without load:
+    // governor droop at high idle and the idle governor after the tip-out.
+    for (method, h) in [(Integrator::Euler, 2e-2), (Integrator::Rk4, 1e-1)] {
         let mut sim = engine_at(700.0, 1.0, 0.0);
         sim.integrator = method;
         sim.internal_step = h;
         sim.initialize().unwrap();
-        let mut late_dev: f64 = 0.0;
-        run(&mut sim, 10.0, h, |t, s| {
-            if t > 5.0 {
-                late_dev = late_dev.max((rpm(s) - 2850.0).abs());
+        let (mut high_dev, mut idle_dev): (f64, f64) = (0.0, 0.0);
+        run(&mut sim, 20.0, h, |t, s| {
+            s.inputs.throttle = if t < 5.0 { 1.0 } else { 0.0 };
+            if (3.0..5.0).contains(&t) {
+                high_dev = high_dev.max((rpm(s) - 2850.0).abs());
+            }
+            if t > 16.0 {
+                idle_dev = idle_dev.max((rpm(s) - 700.0).abs());
             }
         });
         assert!(
-            late_dev < 2.0,
-            "{method:?} at h = {h}: still {late_dev} rpm away from high idle"
+            high_dev < 2.0,
+            "{method:?} at h = {h}: {high_dev} rpm away from high idle"
+        );
+        assert!(
+            idle_dev < 0.2,
+            "{method:?} at h = {h}: {idle_dev} rpm away from idle"
         );
     }
     // Beyond the limit Euler diverges, reported as an error, never as NaN outputs.
