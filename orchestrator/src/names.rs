@@ -21,7 +21,8 @@ fn distance(a: &str, b: &str) -> usize {
 /// Up to three candidates nearest to `wanted`, best first; only reasonably close ones
 /// (or those containing `wanted` as a substring).
 pub fn nearest<'a>(wanted: &str, candidates: impl IntoIterator<Item = &'a str>) -> Vec<String> {
-    let limit = (wanted.chars().count() / 3).max(2);
+    let len = wanted.chars().count();
+    let limit = if len <= 3 { 1 } else { (len / 3).max(2) };
     let lw = wanted.to_lowercase();
     let mut scored: Vec<(usize, &str)> = candidates
         .into_iter()

@@ -508,15 +508,17 @@ impl System {
             let mut ok = true;
             if s.causality != Causality::Output {
                 problems.push(format!(
-                    "{}: {sn} is a {}, not an output; only outputs can drive inputs",
-                    w.label, s.causality
+                    "{}: {sn} is {}, not an output; only outputs can drive inputs",
+                    w.label,
+                    with_article(s.causality)
                 ));
                 ok = false;
             }
             if d.causality != Causality::Input {
                 problems.push(format!(
-                    "{}: {dn} is a {}, not an input (output-to-output or into a non-input)",
-                    w.label, d.causality
+                    "{}: {dn} is {}, not an input (output-to-output or into a non-input)",
+                    w.label,
+                    with_article(d.causality)
                 ));
                 ok = false;
             }
@@ -947,6 +949,13 @@ impl System {
     }
 }
 
+fn with_article(c: Causality) -> String {
+    match c {
+        Causality::Input | Causality::Output | Causality::Independent => format!("an {c}"),
+        _ => format!("a {c}"),
+    }
+}
+
 fn real_conns_len(list: &[Conn]) -> usize {
     list.len()
 }
@@ -1080,8 +1089,8 @@ fn resolve_value(
     ) || (var.causality == Causality::Output && var.start.is_none())
     {
         return Err(format!(
-            "{what}: {full} is a {} and cannot be set",
-            var.causality
+            "{what}: {full} is {} and cannot be set",
+            with_article(var.causality)
         ));
     }
     Ok(Some((ui, vi, v.clone())))
@@ -1775,7 +1784,17 @@ impl System {
         let mut next_progress = run.start;
         let mut index = 0u64;
         while t < run.stop - 1e-12 * run.stop.abs().max(1.0) {
-            let h_step = h.min(run.stop - t);
+            // Never leave a remainder shorter than the minimum step before the stop time.
+            let left = run.stop - t;
+            let h_step = if left <= h + vs.min_step {
+                if left <= vs.max_step {
+                    left
+                } else {
+                    0.5 * left
+                }
+            } else {
+                h
+            };
             if rollback {
                 self.save_all(t)?;
             }
@@ -1916,6 +1935,15 @@ impl System {
 
 /// Units in the system, for tools (`Unit` names with their interfaces).
 impl System {
+    /// Log lines each unit received so far (FMU log forwarding for `--verbose`).
+    pub fn unit_logs(&self) -> Vec<(String, Vec<String>)> {
+        self.units
+            .iter()
+            .filter(|u| !u.is_table)
+            .map(|u| (u.name.clone(), u.unit.log_messages()))
+            .collect()
+    }
+
     /// Name and interface of every unit and table.
     pub fn interfaces(&self) -> Vec<(&str, &UnitInterface)> {
         self.units

@@ -1,1 +1,116 @@
+//! The stepping loop allocates nothing: a counting global allocator (this test binary
+//! only) sees zero allocations between the first and the last of N steps.
+//!
+//! The progress callback is called once per 1/200 of the run; it samples the allocation
+//! counter there, so the count between two callbacks covers only stepping and recording.
 
+use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use orchestrator::spec::SystemSpec;
+use orchestrator::test_units::{Gain, Inertia, Integrator, SpringInertia};
+use orchestrator::{RunOptions, System, Unit, UnitError};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { SystemAlloc.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { SystemAlloc.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { SystemAlloc.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const SYSTEM: &str = r#"
+[experiment]
+stop_time = 2.0
+step = 1e-4
+algorithm = "ALG"
+output_interval = 1e-3
+[[units]]
+name = "A"
+fmu = "inertia"
+start = { speed = 1.0 }
+[[units]]
+name = "B"
+fmu = "spring"
+[[units]]
+name = "G"
+fmu = "gain"
+[[units]]
+name = "I"
+fmu = "integrator"
+[[connections]]
+from = "B.speed"
+to = "G.u"
+[[connections]]
+from = "G.y"
+to = "I.u"
+[[bonds]]
+name = "shaft"
+a = "A.shaft"
+b = "B.shaft"
+[record]
+variables = ["*"]
+"#;
+
+fn loader(spec: &orchestrator::spec::UnitSpec, _: &Path) -> Result<Box<dyn Unit>, UnitError> {
+    Ok(match spec.fmu.to_str().unwrap() {
+        "inertia" => Box::new(Inertia::new(&spec.name, 1.0, 0.0)),
+        "spring" => Box::new(SpringInertia::new(&spec.name, 100.0, 1.0, 4)),
+        "gain" => Box::new(Gain::new(&spec.name, 2.0, 0.0)),
+        _ => Box::new(Integrator::new(&spec.name, 0.0)),
+    })
+}
+
+#[test]
+fn twenty_thousand_steps_allocate_nothing() {
+    // One test at a time: the counter is global.
+    static ONE: Mutex<()> = Mutex::new(());
+    let _g = ONE.lock().unwrap();
+    for alg in ["gauss-seidel", "jacobi"] {
+        let spec =
+            SystemSpec::from_toml_str(&SYSTEM.replace("ALG", alg), Path::new("t.toml")).unwrap();
+        let mut sys = System::build(spec, Path::new("."), "t.toml", &mut loader).unwrap();
+        let samples: &'static Mutex<Vec<(f64, u64)>> =
+            Box::leak(Box::new(Mutex::new(Vec::with_capacity(1000))));
+        let progress = Box::new(move |t: f64, _stop: f64| {
+            let n = ALLOCATIONS.load(Ordering::Relaxed);
+            samples.lock().unwrap().push((t, n));
+        });
+        let r = sys
+            .run(RunOptions {
+                progress: Some(progress),
+                ..Default::default()
+            })
+            .unwrap();
+        assert_eq!(r.steps, 20_000);
+        let s = samples.lock().unwrap();
+        assert!(s.len() >= 199, "{} samples", s.len());
+        let (t0, n0) = s[0];
+        let (t1, n1) = s[s.len() - 1];
+        eprintln!(
+            "{alg}: {} allocations between t = {t0} and t = {t1} ({} steps)",
+            n1 - n0,
+            ((t1 - t0) / 1e-4).round()
+        );
+        assert_eq!(n1 - n0, 0, "{alg}: the stepping loop allocated");
+        assert!(r.bond("shaft").unwrap().activity > 0.0);
+    }
+}
