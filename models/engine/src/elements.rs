@@ -27,7 +27,7 @@ pub const ELEMENTS: [ElementSpec; 2] = [
         kind: ElementKind::Resistance,
         domain: EnergyDomain::Rotational,
         removal: Removal::ZeroEffort,
-        parameters: &["B_T0", "B_c1", "B_c2", "T_acc"],
+        parameters: &["B_T0", "B_c1", "B_c2", "T_acc", "B_omega_s"],
         boundary_port: None,
     },
 ];

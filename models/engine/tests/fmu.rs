@@ -254,7 +254,6 @@ fn clone_is_a_bit_identical_fmu_state() {
 }
 
 #[test]
-#[ignore = "fmu_export::describe is still todo!() (the lead is implementing it); run with --ignored once it lands"]
 fn model_description_has_every_declared_variable() {
     let md = fmu_export::describe::<Fmu>();
     assert_eq!(
