@@ -727,24 +727,25 @@ impl System {
 
         // Gauss–Seidel order.
         let n = units.len();
-        let order = match &spec.experiment.order {
-            Some(o) => {
-                let mut v: Vec<usize> = (spec.units.len()..n).collect();
-                v.extend(
-                    o.iter()
-                        .map(|name| names.iter().position(|x| x == name).expect("checked")),
-                );
-                v
-            }
+        // Tables go last: a consumer stepping from t then reads the table at t (inputs held
+        // over the step, as fmpy and the FMI standard's examples do), not at t + h.
+        let n_units = spec.units.len();
+        let mut order = match &spec.experiment.order {
+            Some(o) => o
+                .iter()
+                .map(|name| names.iter().position(|x| x == name).expect("checked"))
+                .collect(),
             None => graph_order(
-                n,
+                n_units,
                 real_conns
                     .iter()
                     .chain(&int_conns)
                     .chain(&bool_conns)
+                    .filter(|c| c.src < n_units && c.dst < n_units)
                     .map(|c| (c.src, c.dst)),
             ),
         };
+        order.extend(n_units..n);
 
         let mut system = System {
             origin: origin.to_string(),
@@ -913,7 +914,7 @@ impl System {
         &self.spec.outputs_of_interest.variables
     }
 
-    /// Unit names in Gauss–Seidel order (tables first).
+    /// Unit names in Gauss–Seidel order (tables last).
     pub fn stepping_order(&self) -> Vec<&str> {
         self.order
             .iter()
