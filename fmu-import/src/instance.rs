@@ -143,7 +143,7 @@ impl Component {
             function,
             instance: self.name.clone(),
             detail,
-            log: self.log.since(0),
+            log: self.log.since(u64::MAX),
         }
     }
 

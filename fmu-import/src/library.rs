@@ -168,9 +168,12 @@ impl LoadedLibrary {
         // in the FMU is inherent to importing native code.
         let api = unsafe { Fmi2Api::resolve(&library, path) }?;
 
-        // SAFETY: `fmi2GetVersion` takes no arguments and returns a pointer to a static
-        // NUL-terminated string (or, if broken, null, which `c_string` handles).
-        let version = unsafe { c_string((api.get_version)()) };
+        // SAFETY: `fmi2GetVersion` takes no arguments (the symbol has this signature, see
+        // `resolve`).
+        let version = unsafe { (api.get_version)() };
+        // SAFETY: it returns a pointer to a static NUL-terminated string (or, if broken,
+        // null, which `c_string` handles).
+        let version = unsafe { c_string(version) };
         if version.as_deref() != Some("2.0") {
             return Err(ImportError::WrongFmiVersion {
                 path: path.to_owned(),
@@ -178,7 +181,9 @@ impl LoadedLibrary {
             });
         }
         // SAFETY: as for `fmi2GetVersion`.
-        let platform = unsafe { c_string((api.get_types_platform)()) };
+        let platform = unsafe { (api.get_types_platform)() };
+        // SAFETY: as for `fmi2GetVersion`.
+        let platform = unsafe { c_string(platform) };
         if platform.as_deref() != Some("default") {
             return Err(ImportError::WrongTypesPlatform {
                 library: path.to_owned(),

@@ -79,7 +79,8 @@ impl LogState {
     }
 
     /// The messages logged since `mark`; if there are none, the last few before it
-    /// (so that an error always carries what the FMU last said).
+    /// (so that an error always carries what the FMU last said). `since(u64::MAX)` is
+    /// just the last few.
     pub(crate) fn since(&self, mark: u64) -> Vec<String> {
         let lines = self
             .lines
@@ -113,9 +114,12 @@ pub unsafe extern "C" fn proper_log_sink(
 ) {
     // A panic must not unwind into the FMU's C code; losing one message is the lesser evil.
     let _ = std::panic::catch_unwind(|| {
-        // SAFETY: the strings are null or valid NUL-terminated strings (caller contract).
         let text = |ptr: *const c_char| {
-            (!ptr.is_null()).then(|| unsafe { CStr::from_ptr(ptr) }.to_string_lossy())
+            (!ptr.is_null()).then(|| {
+                // SAFETY: the strings are null (excluded here) or valid NUL-terminated
+                // strings (caller contract).
+                unsafe { CStr::from_ptr(ptr) }.to_string_lossy()
+            })
         };
         // SAFETY: `env` is null or points to a live `LogState` (caller contract): the
         // instance owning it frees the FMU instance before dropping it.
