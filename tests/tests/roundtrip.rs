@@ -244,3 +244,52 @@ fn resources_uri_reaches_the_model_and_baked_parameters_apply() {
         "{err}"
     );
 }
+
+#[test]
+fn every_fmu_continues_bit_identically_from_a_serialized_state() {
+    use model_description::{Causality, VariableKind};
+    for path in common::all_fmus() {
+        let fmu = Fmu::open(&path).unwrap();
+        let md = fmu.description();
+        let h = md
+            .default_experiment
+            .as_ref()
+            .and_then(|d| d.step_size)
+            .unwrap_or(1e-3);
+        let reals: Vec<u32> = md
+            .model_variables
+            .variables
+            .iter()
+            .filter(|v| matches!(v.kind, VariableKind::Real(_)))
+            .filter(|v| matches!(v.causality, Some(Causality::Output | Causality::Local)))
+            .map(|v| v.value_reference)
+            .collect();
+        let mut a = common::start(&fmu, "a", &[]);
+        for k in 0..100 {
+            a.do_step(k as f64 * h, h, false).unwrap();
+        }
+        let bytes = {
+            let s = a.get_state().unwrap();
+            a.serialize_state(&s).unwrap()
+        };
+        let mut b = common::start(&fmu, "b", &[]);
+        let s = b.deserialize_state(&bytes).unwrap();
+        b.set_state(&s).unwrap();
+        for k in 100..300 {
+            a.do_step(k as f64 * h, h, false).unwrap();
+            b.do_step(k as f64 * h, h, false).unwrap();
+        }
+        let (mut va, mut vb) = (vec![0.0; reals.len()], vec![0.0; reals.len()]);
+        a.get_real(&reals, &mut va).unwrap();
+        b.get_real(&reals, &mut vb).unwrap();
+        for (i, (x, y)) in va.iter().zip(&vb).enumerate() {
+            assert_eq!(
+                x.to_bits(),
+                y.to_bits(),
+                "{}: value reference {} differs: {x} vs {y}",
+                path.display(),
+                reals[i]
+            );
+        }
+    }
+}

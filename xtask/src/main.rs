@@ -31,7 +31,12 @@ macro_rules! model {
 }
 
 fn models() -> Vec<ModelCrate> {
-    vec![model!("dahlquist", dahlquist), model!("rotor", rotor)]
+    vec![
+        model!("dahlquist", dahlquist),
+        model!("rotor", rotor),
+        model!("engine", engine),
+        model!("driver", driver),
+    ]
 }
 
 fn workspace_root() -> PathBuf {
