@@ -1,5 +1,6 @@
 //! Opens an FMU, runs it over its DefaultExperiment with fixed steps and prints every
-//! output at the end: `cargo run -p fmu-import --example run -- target/fmus/Dahlquist.fmu`.
+//! output at the end: `cargo run -p fmu-import --example run -- target/fmus/Dahlquist.fmu`
+//! (add `--log` to instantiate with logging on and print what the FMU logged).
 
 use std::path::PathBuf;
 
@@ -27,7 +28,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let vrs: Vec<u32> = outputs.iter().map(|(_, vr)| *vr).collect();
 
-    let mut slave = fmu.instantiate("run", false)?;
+    let logging = std::env::args().nth(2).as_deref() == Some("--log");
+    let mut slave = fmu.instantiate("run", logging)?;
     slave.setup_experiment(experiment.tolerance, start, Some(stop))?;
     slave.enter_initialization_mode()?;
     slave.exit_initialization_mode()?;
