@@ -610,7 +610,7 @@ fmu = "FMUS/Dahlquist.fmu"
             "--plot R1.sped: not a recorded variable (did you mean 'R1.speed' or 'R2.speed'?)",
         ),
         (
-            vec!["--step", "-1"],
+            vec!["--step=-1"],
             "step must be positive and finite (got -1)",
         ),
     ] {
