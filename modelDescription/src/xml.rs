@@ -62,6 +62,10 @@ pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
+/// Elements deeper than this are not kept (FMI 2.0 itself nests at most 5 levels), so
+/// that a pathologically deep vendor annotation costs neither memory nor stack.
+const MAX_STORED_DEPTH: usize = 32;
+
 /// Parses `text` into its root element.
 pub(crate) fn parse(text: &str) -> Result<Element, XmlError> {
     let mut reader = quick_xml::Reader::from_str(text);
@@ -72,6 +76,9 @@ pub(crate) fn parse(text: &str) -> Result<Element, XmlError> {
 
     // Elements being built; the last one is the innermost open element.
     let mut open: Vec<Element> = Vec::new();
+    // Elements nested deeper than anything FMI defines (only foreign annotations go
+    // there) are checked for well-formedness but not stored: depth below the cut-off.
+    let mut skipped_depth = 0usize;
     let mut root: Option<Element> = None;
     loop {
         let start = usize::try_from(reader.buffer_position()).unwrap_or(usize::MAX);
@@ -89,6 +96,9 @@ pub(crate) fn parse(text: &str) -> Result<Element, XmlError> {
                     ),
                 });
             }
+            Event::Start(_) if open.len() >= MAX_STORED_DEPTH => skipped_depth += 1,
+            Event::Empty(_) if open.len() >= MAX_STORED_DEPTH => {}
+            Event::End(_) if skipped_depth > 0 => skipped_depth -= 1,
             Event::Start(tag) => open.push(element(start, &tag)?),
             Event::Empty(tag) => {
                 let el = element(start, &tag)?;
@@ -266,6 +276,28 @@ mod tests {
         assert_eq!(line_column(text, b.offset), (4, 3));
         assert_eq!(line_column(text, b.attribute("y").unwrap().offset), (4, 7));
         assert_eq!(b.attribute("z").unwrap().value, "&");
+    }
+
+    #[test]
+    fn very_deep_foreign_content_is_skipped_without_recursion() {
+        let depth = 200_000;
+        let text = format!(
+            "<a><b>{}{}</b><c/></a>",
+            "<x>".repeat(depth),
+            "</x>".repeat(depth)
+        );
+        let root = parse(&text).unwrap();
+        assert_eq!(root.children.len(), 2);
+        assert_eq!(root.children[1].name, "c");
+        let e = parse(&format!("<a>{}", "<x>".repeat(depth))).unwrap_err();
+        assert!(e.message.contains("is not closed"), "{}", e.message);
+        let e = parse(&format!(
+            "<a>{}</y>{}",
+            "<x>".repeat(100),
+            "</x>".repeat(99)
+        ))
+        .unwrap_err();
+        assert!(e.message.starts_with("malformed XML"), "{}", e.message);
     }
 
     #[test]
