@@ -321,3 +321,17 @@ fn xs_boolean_and_double_lexical_forms() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn quick_xml_syntax_errors_point_at_the_fault() {
+    // The mismatched closing tag `</b>` starts at line 3, column 6.
+    let e = error("<fmiModelDescription>\n  <ModelVariables>\n  <a></b>\n</fmiModelDescription>");
+    assert_eq!((e.line, e.column), (3, 6), "{e}");
+    assert!(
+        e.message.contains("expected `</a>`, but `</b>` was found"),
+        "{e}"
+    );
+    let e = error("<fmiModelDescription>\n<!-- never closed\n");
+    assert!(e.message.starts_with("malformed XML"), "{e}");
+    assert_eq!(e.line, 2, "{e}");
+}
