@@ -28,7 +28,8 @@ pub struct EnergyAnnotation {
         skip_serializing_if = "Option::is_none"
     )]
     pub power_residual_variable: Option<String>,
-    /// Elements removed in this FMU (a regenerated, reduced FMU lists them here).
+    /// Space-separated names of the elements removed in this FMU (a regenerated, reduced
+    /// FMU lists them here; element names contain no spaces).
     #[serde(rename = "@removed", default, skip_serializing_if = "Option::is_none")]
     pub removed: Option<String>,
     /// Energy elements.

@@ -158,14 +158,14 @@ pub struct CoSimulation {
         skip_serializing_if = "Option::is_none"
     )]
     pub needs_execution_tool: Option<bool>,
-    /// The FMU may rely on the first doStep arguments being `t0` and `h`.
+    /// The communication step size may change from one `fmi2DoStep` to the next.
     #[serde(
         rename = "@canHandleVariableCommunicationStepSize",
         default,
         skip_serializing_if = "Option::is_none"
     )]
     pub can_handle_variable_communication_step_size: Option<bool>,
-    /// `fmi2SetRealInputDerivatives` is supported (value = max order).
+    /// `fmi2SetRealInputDerivatives` is supported (inputs are interpolated within a step).
     #[serde(
         rename = "@canInterpolateInputs",
         default,
