@@ -1,0 +1,217 @@
+//! Activity ranking and the MORA threshold rule.
+
+use serde::Serialize;
+
+/// Activity of one element over the window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ElementActivity {
+    /// Hierarchical element name (`Drivetrain\Transmission\B1`).
+    pub element: String,
+    /// Unit (instance) name in the system.
+    pub unit: String,
+    /// Bond-graph kind (`inertia`, `compliance`, ...).
+    pub kind: String,
+    /// Energy domain.
+    pub domain: String,
+    /// Activity (J).
+    pub activity_j: f64,
+    /// True when integrated from sampled effort x flow outside the unit (third-party
+    /// FMUs), not at the unit's own integration rate.
+    pub sampled: bool,
+    /// Whether the unit can remove it (has a removal switch).
+    pub removable: bool,
+}
+
+/// One row of the ranking.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RankedElement {
+    /// 1-based rank, most active first.
+    pub rank: usize,
+    /// Element name.
+    pub element: String,
+    /// Unit name.
+    pub unit: String,
+    /// Kind.
+    pub kind: String,
+    /// Domain.
+    pub domain: String,
+    /// Activity (J).
+    pub activity_j: f64,
+    /// Activity index (% of total activity).
+    pub activity_index: f64,
+    /// Cumulative activity index up to and including this element (%).
+    pub cumulative: f64,
+    /// Sampled (see [`ElementActivity::sampled`]).
+    pub sampled: bool,
+    /// Removable.
+    pub removable: bool,
+}
+
+/// All elements of all units, most active first.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ranking {
+    /// Total activity (J).
+    pub total_j: f64,
+    /// The rows.
+    pub elements: Vec<RankedElement>,
+}
+
+/// A cumulative-activity threshold in percent, in (0, 100].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Threshold(f64);
+
+impl Threshold {
+    /// Checks the range.
+    pub fn new(percent: f64) -> Result<Self, String> {
+        if percent > 0.0 && percent <= 100.0 {
+            Ok(Threshold(percent))
+        } else {
+            Err(format!("threshold {percent} % is outside (0, 100]"))
+        }
+    }
+    /// The value in percent.
+    pub fn percent(self) -> f64 {
+        self.0
+    }
+}
+
+impl Ranking {
+    /// Ranks activities: descending activity; ties broken by unit then element name so
+    /// that the order (and the reduction) is deterministic.
+    pub fn new(mut activities: Vec<ElementActivity>) -> Ranking {
+        activities.sort_by(|a, b| {
+            b.activity_j
+                .total_cmp(&a.activity_j)
+                .then_with(|| a.unit.cmp(&b.unit))
+                .then_with(|| a.element.cmp(&b.element))
+        });
+        let total: f64 = activities.iter().map(|a| a.activity_j).sum();
+        let mut cumulative = 0.0;
+        let elements = activities
+            .into_iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let index = if total > 0.0 {
+                    100.0 * a.activity_j / total
+                } else {
+                    0.0
+                };
+                cumulative += index;
+                RankedElement {
+                    rank: i + 1,
+                    element: a.element,
+                    unit: a.unit,
+                    kind: a.kind,
+                    domain: a.domain,
+                    activity_j: a.activity_j,
+                    activity_index: index,
+                    cumulative: cumulative.min(100.0),
+                    sampled: a.sampled,
+                    removable: a.removable,
+                }
+            })
+            .collect();
+        Ranking {
+            total_j: total,
+            elements,
+        }
+    }
+
+    /// Number of elements kept by MORA at `threshold`: summing from the top, the element
+    /// whose cumulative index reaches the threshold is the last one kept.
+    pub fn kept_count(&self, threshold: Threshold) -> usize {
+        // A tiny tolerance so that 100 % keeps everything despite rounding of the sum.
+        let limit = threshold.percent() - 1e-9;
+        match self.elements.iter().position(|e| e.cumulative >= limit) {
+            Some(i) => i + 1,
+            None => self.elements.len(),
+        }
+    }
+
+    /// The elements MORA eliminates at `threshold` (below the crossing element).
+    pub fn eliminated(&self, threshold: Threshold) -> &[RankedElement] {
+        &self.elements[self.kept_count(threshold)..]
+    }
+
+    /// The row of an element, by name.
+    pub fn get(&self, element: &str) -> Option<&RankedElement> {
+        self.elements.iter().find(|e| e.element == element)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn act(name: &str, a: f64) -> ElementActivity {
+        ElementActivity {
+            element: name.into(),
+            unit: "U".into(),
+            kind: "resistance".into(),
+            domain: "rotational".into(),
+            activity_j: a,
+            sampled: false,
+            removable: true,
+        }
+    }
+
+    #[test]
+    fn crossing_element_is_the_last_kept() {
+        // Indices 50, 30, 15, 5 %: cumulative 50, 80, 95, 100.
+        let r = Ranking::new(vec![
+            act("c", 15.0),
+            act("a", 50.0),
+            act("d", 5.0),
+            act("b", 30.0),
+        ]);
+        assert_eq!(
+            r.elements
+                .iter()
+                .map(|e| e.element.as_str())
+                .collect::<Vec<_>>(),
+            ["a", "b", "c", "d"]
+        );
+        assert_eq!(
+            r.kept_count(Threshold::new(80.0).unwrap()),
+            2,
+            "exactly reaching the threshold keeps the crossing one only"
+        );
+        assert_eq!(r.kept_count(Threshold::new(80.1).unwrap()), 3);
+        assert_eq!(r.kept_count(Threshold::new(10.0).unwrap()), 1);
+        assert_eq!(r.kept_count(Threshold::new(100.0).unwrap()), 4);
+        assert_eq!(r.eliminated(Threshold::new(90.0).unwrap()).len(), 1);
+    }
+
+    #[test]
+    fn ties_are_ordered_by_name_and_zero_activity_comes_last() {
+        let r = Ranking::new(vec![act("z", 1.0), act("zero", 0.0), act("a", 1.0)]);
+        let names: Vec<_> = r.elements.iter().map(|e| e.element.as_str()).collect();
+        assert_eq!(names, ["a", "z", "zero"]);
+        assert_eq!(r.elements[2].activity_index, 0.0);
+        // 100 % keeps zero-activity elements too; 99.99 % drops them.
+        assert_eq!(r.kept_count(Threshold::new(100.0).unwrap()), 3);
+        assert_eq!(r.kept_count(Threshold::new(99.99).unwrap()), 2);
+    }
+
+    #[test]
+    fn threshold_outside_the_range_is_refused() {
+        assert!(
+            Threshold::new(0.0)
+                .unwrap_err()
+                .contains("outside (0, 100]")
+        );
+        assert!(Threshold::new(100.5).is_err());
+        assert!(Threshold::new(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn all_zero_activity_ranks_without_nan() {
+        let r = Ranking::new(vec![act("a", 0.0), act("b", 0.0)]);
+        assert!(
+            r.elements
+                .iter()
+                .all(|e| e.activity_index == 0.0 && e.cumulative == 0.0)
+        );
+        assert_eq!(r.kept_count(Threshold::new(50.0).unwrap()), 2);
+    }
+}
