@@ -412,8 +412,7 @@ impl System {
             }
         }
         let var = |u: usize, v: usize| &ifaces[u].as_ref().expect("resolved").variables[v];
-        let mut bond_sides: Vec<Option<[(usize, usize, usize, f64, PortInput, String); 2]>> =
-            Vec::new();
+        let mut bond_sides: Vec<Option<[ResolvedSide; 2]>> = Vec::new();
         for b in &spec.bonds {
             let what = format!("bond '{}'", b.name);
             let mut sides = Vec::new();
@@ -491,9 +490,7 @@ impl System {
                 scale: None,
                 label: format!("{what} (effort)"),
             });
-            let pack =
-                |s: &ResolvedSide| (s.unit, s.effort, s.flow, s.sign, s.input, s.label.clone());
-            bond_sides.push(Some([pack(&sa), pack(&sb)]));
+            bond_sides.push(Some([sa.clone(), sb.clone()]));
         }
 
         // Check every wire.
@@ -701,7 +698,14 @@ impl System {
             let sides = sides.as_ref().expect("no problems");
             let bi = bonds.len();
             let mk = |k: usize| {
-                let (unit, e, f, sign, _, label) = sides[k].clone();
+                let ResolvedSide {
+                    unit,
+                    effort: e,
+                    flow: f,
+                    sign,
+                    label,
+                    ..
+                } = sides[k].clone();
                 Side {
                     unit,
                     effort: slot_of[&(unit, e)],
