@@ -381,7 +381,8 @@ scale = 2.0
         .run(RunOptions::default())
         .unwrap();
     let g = r.series("G.y").unwrap();
-    assert!((g[2] - 10.0).abs() < 1e-12, "{g:?}"); // t = 0.5: 5 * 2
+    // Inputs are held over a step: the row at t = 0.5 shows 2 * table(0.25) = 5.
+    assert!((g[2] - 5.0).abs() < 1e-12, "{g:?}");
     assert!((g[8] - 20.0).abs() < 1e-12);
     let step = text.replace(
         "file = \"cycle.csv\"",
