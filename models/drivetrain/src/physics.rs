@@ -1180,20 +1180,29 @@ impl Sim {
                 }
                 GroupKind::Inertial => {
                     let tl = self.left_torque(&fr, &lt, &omega, g);
-                    let a = solve_monotone(|a| {
-                        let (r, _, da) = self.sweep(
-                            layout,
-                            &fr,
-                            g,
-                            &omega,
-                            w[gi],
-                            tl,
-                            a,
-                            demand,
-                            &mut Rec::default(),
-                        );
-                        (r, da)
-                    });
+                    // Without a lossy transformer inside, the balance is linear in α.
+                    let lossy_inside = (g.first..g.last).any(|n| fr.f[n] != 0.0);
+                    let a = if lossy_inside {
+                        solve_monotone(|a| {
+                            let mut scratch = Rec::default();
+                            let (r, _, da) = self.sweep(
+                                layout,
+                                &fr,
+                                g,
+                                &omega,
+                                w[gi],
+                                tl,
+                                a,
+                                demand,
+                                &mut scratch,
+                            );
+                            (r, da)
+                        })
+                    } else {
+                        let (r, _, da) =
+                            self.sweep(layout, &fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec);
+                        -r / da
+                    };
                     self.sweep(layout, &fr, g, &omega, w[gi], tl, a, demand, &mut rec);
                     dx[g.slot] = a;
                 }
@@ -1329,11 +1338,14 @@ impl Sim {
             let mut failed = false;
             let mut x = self.x;
             let ns = layout.n_states;
-            let integrator = self.integrator;
-            integrator.step(ns, self.time, &mut x, h, |t, xs, dx| {
-                let e = self.evaluate(layout, elapsed0 + (t - self.time), xs, &mut z, &mut failed);
-                *dx = e.dx;
-            });
+            if ns > 0 {
+                let integrator = self.integrator;
+                integrator.step(ns, self.time, &mut x, h, |t, xs, dx| {
+                    let e =
+                        self.evaluate(layout, elapsed0 + (t - self.time), xs, &mut z, &mut failed);
+                    *dx = e.dx;
+                });
+            }
             self.x = x;
             self.time += h;
             self.shift.advance(&self.params, h);

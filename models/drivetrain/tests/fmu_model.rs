@@ -1,0 +1,101 @@
+//! The unit through the `FmuModel` trait, as the export glue drives it.
+
+use drivetrain::elements::{ELEMENTS, N_ELEMENTS, PAPER_REDUCED_SET, REMOVED_VARS, idx};
+use drivetrain::{Drivetrain, REMOVED_GETTERS, REMOVED_SETTERS};
+use fmu_export::{Declarations, FmuModel, InstanceContext, ModelError};
+use model_description::PortInput;
+
+fn ctx() -> InstanceContext {
+    InstanceContext {
+        instance_name: "drivetrain".into(),
+        resource_dir: None,
+    }
+}
+
+#[test]
+fn energy_annotation_lists_27_elements_and_two_flow_input_ports() {
+    let a = Drivetrain::energy().unwrap();
+    assert_eq!(a.elements.len(), N_ELEMENTS);
+    assert_eq!(a.states_variable.as_deref(), Some("n_states"));
+    assert_eq!(a.power_residual_variable.as_deref(), Some("power_residual"));
+    for (e, spec) in a.elements.iter().zip(ELEMENTS.iter()) {
+        assert_eq!(e.name, spec.name);
+        assert_eq!(
+            e.remove_parameter.as_deref(),
+            Some(REMOVED_VARS[ELEMENTS.iter().position(|s| s == spec).unwrap()])
+        );
+    }
+    let pump = a.ports.iter().find(|p| p.name == "pump").unwrap();
+    assert_eq!(
+        (
+            pump.effort.as_str(),
+            pump.flow.as_str(),
+            pump.input,
+            pump.power_into_unit
+        ),
+        ("pump_torque", "engine_speed", PortInput::Flow, Some(true))
+    );
+    let wheel = a.ports.iter().find(|p| p.name == "wheel").unwrap();
+    assert_eq!(
+        (
+            wheel.effort.as_str(),
+            wheel.flow.as_str(),
+            wheel.input,
+            wheel.power_into_unit
+        ),
+        ("drive_torque", "wheel_speed", PortInput::Flow, Some(false))
+    );
+    // declare() runs (names are 'static, no panics).
+    let mut d = Declarations::<Drivetrain>::default();
+    Drivetrain::declare(&mut d);
+}
+
+#[test]
+fn removal_through_the_declared_boolean_setters_reformulates_at_exit_initialization() {
+    let mut m = Drivetrain::instantiate(&ctx()).unwrap();
+    for &i in &PAPER_REDUCED_SET {
+        REMOVED_SETTERS[i](&mut m, true);
+        assert!(REMOVED_GETTERS[i](&m));
+    }
+    m.sim.inputs.engine_speed = 200.0;
+    m.sim.inputs.wheel_speed = 5.0;
+    m.sim.inputs.throttle = 0.5;
+    m.exit_initialization(0.0).unwrap();
+    assert_eq!(m.sim.n_states(), 0);
+    for k in 0..100 {
+        m.do_step(k as f64 * 1e-3, 1e-3).unwrap();
+    }
+    assert!(
+        m.sim.out.drive_torque > 1000.0 && m.sim.out.pump_torque > 100.0,
+        "{:?}",
+        m.sim.out
+    );
+    for &i in &PAPER_REDUCED_SET {
+        assert_eq!(m.sim.meters[i].power, 0.0);
+    }
+    // A communication step that is not a multiple of the internal step is refused.
+    let err = m.do_step(0.1, 1.5e-4).unwrap_err();
+    assert!(err.message().contains("integer multiple"), "{err}");
+}
+
+#[test]
+fn ill_posed_removal_is_an_error_at_exit_initialization() {
+    let mut m = Drivetrain::instantiate(&ctx()).unwrap();
+    REMOVED_SETTERS[idx::C_AXLE_OUT](&mut m, true);
+    let Err(ModelError::Error(msg)) = m.exit_initialization(0.0) else {
+        panic!("accepted")
+    };
+    assert!(
+        msg.contains("Drivetrain\\Prop_Diff\\C_axle_out")
+            && msg.contains("Drivetrain\\Prop_Diff\\I_axle"),
+        "{msg}"
+    );
+    let mut m = Drivetrain::instantiate(&ctx()).unwrap();
+    m.integrator_code = 7;
+    assert!(
+        m.exit_initialization(0.0)
+            .unwrap_err()
+            .message()
+            .contains("integrator")
+    );
+}

@@ -1,0 +1,250 @@
+//! Structural reduction: every single-element removal runs or is rejected with a message
+//! naming the element; the paper's reduced set is kinematic and matches the full model
+//! in steady state; ill-posed sets are rejected with what else must go or stay.
+
+mod common;
+use common::*;
+use drivetrain::elements::{ELEMENTS, N_ELEMENTS, PAPER_REDUCED_SET, idx};
+use drivetrain::params::RPM;
+use energy::Integrator;
+
+/// Initializes with the default step; when the configuration needs a smaller stable
+/// step, retries with the largest divisor of the communication step below it.
+fn initialized(removed: &[usize]) -> Result<drivetrain::physics::Sim, String> {
+    let mut s = sim(removed, Integrator::Rk4, 2e-4);
+    s.inputs.engine_speed = 2600.0 * RPM;
+    match s.initialize(0.0) {
+        Ok(()) => Ok(s),
+        Err(e) if e.contains("above the stable step") => {
+            let stable = s.stable_step()?.step;
+            let h = COMM_STEP / (COMM_STEP / (0.9 * stable)).ceil();
+            let mut s = sim(removed, Integrator::Rk4, h);
+            s.inputs.engine_speed = 2600.0 * RPM;
+            s.initialize(0.0).map(|_| s)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// (states, internal step, final wheel speed) of a run, or the rejection.
+type Outcome = Result<(usize, f64, f64), String>;
+
+#[test]
+fn every_single_removal_runs_20_s_or_is_rejected_naming_the_element() {
+    let full_states = initialized(&[]).unwrap().n_states();
+    assert_eq!(full_states, 14, "7 twists + 7 inertia speeds");
+    let results: Vec<(usize, Outcome)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..2)
+            .map(|part| {
+                scope.spawn(move || {
+                    (0..N_ELEMENTS)
+                        .filter(|i| i % 2 == part)
+                        .map(|i| {
+                            let r = initialized(&[i]).and_then(|s| {
+                                let h = s.internal_step;
+                                let n = s.n_states();
+                                let run = wot_run(s, 2600.0, 20.0)?;
+                                Ok((n, h, *run.wheel_speed.last().unwrap()))
+                            });
+                            (i, r)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    let mut rejected = vec![];
+    for (i, r) in results {
+        let name = ELEMENTS[i].name;
+        match r {
+            Ok((n, h, w)) => {
+                assert!(
+                    w.is_finite() && w > 30.0,
+                    "{name}: wheel speed {w} after 20 s"
+                );
+                assert!(
+                    n < full_states
+                        || !matches!(
+                            ELEMENTS[i].kind,
+                            energy::ElementKind::Inertia | energy::ElementKind::Compliance
+                        )
+                );
+                println!(
+                    "{name:40} runs: n_states {n}, internal step {h:.3e} s, wheel {w:.2} rad/s"
+                );
+            }
+            Err(e) => {
+                assert!(e.contains(name), "rejection of {name} must name it: {e}");
+                rejected.push(name);
+                println!("{name:40} rejected: {e}");
+            }
+        }
+    }
+    // Exactly the removals that would rigidly put an inertia on a flow input.
+    assert_eq!(rejected.len(), 2, "{rejected:?}");
+}
+
+#[test]
+fn removed_axle_output_compliance_with_the_axle_inertia_kept_is_rejected() {
+    let mut s = sim(&[idx::C_AXLE_OUT], Integrator::Rk4, 2e-4);
+    let e = s.initialize(0.0).unwrap_err();
+    assert!(
+        e.contains("Drivetrain\\Prop_Diff\\C_axle_out")
+            && e.contains("Drivetrain\\Prop_Diff\\I_axle"),
+        "{e}"
+    );
+    assert!(
+        e.contains("remove Drivetrain\\Prop_Diff\\I_axle too"),
+        "{e}"
+    );
+    // Removing both is fine: the axle node becomes part of the kinematic wheel group.
+    let s = initialized(&[idx::C_AXLE_OUT, idx::I_AXLE]).unwrap();
+    assert_eq!(s.n_states(), 12);
+}
+
+#[test]
+fn removed_fluid_coupling_needs_the_turbine_inertia_removed_and_a_compliance_kept() {
+    let mut s = sim(&[idx::FLUID_COUPLING], Integrator::Rk4, 2e-4);
+    let e = s.initialize(0.0).unwrap_err();
+    assert!(
+        e.contains("Drivetrain\\TC\\FluidCoupling") && e.contains("Drivetrain\\TC\\I_turbine"),
+        "{e}"
+    );
+    // Coupling and turbine inertia removed: the pump drives C1 kinematically.
+    let s = initialized(&[idx::FLUID_COUPLING, idx::I_TURBINE]).unwrap();
+    assert_eq!(s.n_states(), 13);
+    let run = wot_run(s, 2600.0, 2.0).unwrap();
+    assert!(run.wheel_speed.last().unwrap().is_finite());
+    // Nothing compliant left between the two speed inputs: two speeds on one rigid body.
+    let mut all: Vec<usize> = PAPER_REDUCED_SET.to_vec();
+    all.push(idx::FLUID_COUPLING);
+    let mut s = sim(&all, Integrator::Rk4, 2e-4);
+    let e = s.initialize(0.0).unwrap_err();
+    assert!(
+        e.contains("one rigid body") && e.contains("Drivetrain\\TC\\FluidCoupling"),
+        "{e}"
+    );
+}
+
+#[test]
+fn undamped_massless_node_between_springs_is_rejected_with_what_to_keep() {
+    let mut s = sim(&[idx::P_I2, idx::P_B1, idx::P_B2], Integrator::Rk4, 2e-4);
+    let e = s.initialize(0.0).unwrap_err();
+    assert!(
+        e.contains("Drivetrain\\Prop_Diff\\I2") && e.contains("Drivetrain\\Prop_Diff\\B1"),
+        "{e}"
+    );
+}
+
+#[test]
+fn two_adjacent_massless_nodes_are_solved_together() {
+    // Turbine and input gearing massless: the coupling, C1/B1 and C2/B2 hold them.
+    let s = initialized(&[idx::I_TURBINE, idx::T_I1]).unwrap();
+    assert_eq!(s.layout().unwrap().n_massless(), 2);
+    let run = wot_run(s, 2600.0, 3.0).unwrap();
+    let s = run.final_sim.unwrap();
+    assert!(s.out.drive_torque.is_finite() && s.shift.gear >= 2);
+    let balance = s.energy_in - s.energy_out - s.energy_dissipated - s.out.stored_energy;
+    assert!(balance.abs() < 0.005 * s.total_activity(), "{balance}");
+}
+
+#[test]
+fn paper_reduced_set_is_kinematic_and_matches_the_full_model_in_steady_state() {
+    let reduced = initialized(&PAPER_REDUCED_SET).unwrap();
+    assert_eq!(reduced.n_states(), 0);
+    assert!(reduced.stable_step().unwrap().step.is_infinite());
+    for (gear, throttle) in [(1, 1.0), (3, 0.5), (4, 0.0)] {
+        let we = 2000.0 * RPM;
+        let make = |removed: &[usize], h: f64| {
+            let mut s = sim(removed, Integrator::Rk4, h);
+            s.params.initial_gear = gear;
+            let ww = 0.8 * we / (s.params.gear_ratios[gear as usize - 1] * s.params.axle_ratio);
+            hold(s, we, ww, throttle, 3.0).unwrap()
+        };
+        let full = make(&[], 2e-4);
+        let red = make(&PAPER_REDUCED_SET, 2e-4);
+        let red_coarse = make(&PAPER_REDUCED_SET, 1e-3);
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert!(
+            rel(red.out.drive_torque, full.out.drive_torque) < 0.01,
+            "gear {gear}: {} vs {}",
+            red.out.drive_torque,
+            full.out.drive_torque
+        );
+        assert!(
+            rel(red.out.pump_torque, full.out.pump_torque) < 0.01,
+            "gear {gear}"
+        );
+        // Kinematic turbine speed.
+        assert!(rel(red.out.turbine_speed, 0.8 * we) < 1e-9);
+        // No states: step-independent.
+        assert_eq!(
+            red.out.drive_torque.to_bits(),
+            red_coarse.out.drive_torque.to_bits()
+        );
+        println!(
+            "gear {gear}: drive torque full {:.2} reduced {:.2} N·m ({:.3} %)",
+            full.out.drive_torque,
+            red.out.drive_torque,
+            100.0 * rel(red.out.drive_torque, full.out.drive_torque)
+        );
+    }
+    // The reduced model launches and upshifts like the full one.
+    let run = wot_run(reduced, 2600.0, 20.0).unwrap();
+    let mut seq = vec![run.gear[0]];
+    for g in &run.gear {
+        if g != seq.last().unwrap() {
+            seq.push(*g);
+        }
+    }
+    assert_eq!(seq, vec![1, 2, 3, 4]);
+    let s = run.final_sim.unwrap();
+    let balance = s.energy_in - s.energy_out - s.energy_dissipated;
+    assert!(balance.abs() < 0.005 * s.total_activity(), "{balance}");
+    for &i in &PAPER_REDUCED_SET {
+        assert_eq!(
+            s.meters[i].activity, 0.0,
+            "{} removed but active",
+            ELEMENTS[i].name
+        );
+    }
+}
+
+#[test]
+fn removals_of_losses_and_efficiencies_remove_exactly_their_dissipation() {
+    let we = 2000.0 * RPM;
+    let ww = 0.8 * we / (3.45 * 4.44);
+    let full = hold(sim(&[], Integrator::Rk4, 2e-4), we, ww, 1.0, 3.0).unwrap();
+    for i in [
+        idx::GEAR,
+        idx::DIFFERENTIAL,
+        idx::T_CHURNING,
+        idx::D_CHURNING,
+        idx::T_CHARGING,
+    ] {
+        let s = hold(sim(&[i], Integrator::Rk4, 2e-4), we, ww, 1.0, 3.0).unwrap();
+        assert_eq!(s.meters[i].power, 0.0, "{}", ELEMENTS[i].name);
+        assert!(
+            full.meters[i].power > 10.0,
+            "{} dissipates in the full model",
+            ELEMENTS[i].name
+        );
+        // Same pump torque (coupling at the same speeds); more drive torque, except for
+        // the charging pump, which loads the engine instead.
+        if i == idx::T_CHARGING {
+            assert!(
+                (full.out.pump_torque - s.out.pump_torque - full.params.t_charging).abs() < 0.01
+            );
+        } else {
+            assert!(
+                s.out.drive_torque > full.out.drive_torque,
+                "{}",
+                ELEMENTS[i].name
+            );
+        }
+    }
+}
