@@ -1,0 +1,120 @@
+//! The master on real FMUs (our Rotor test bed through `fmu-import`): the library API the
+//! reducer uses — load, set values, run, final values of local variables, run again
+//! after `fmi2Reset` — and threaded Jacobi. Skipped (with a message) without the FMUs
+//! (`PROPER_FMUS` or `target/fmus`, made by `cargo xtask fmus`).
+
+use std::path::{Path, PathBuf};
+
+use orchestrator::spec::SystemSpec;
+use orchestrator::{FmuLoader, RunOptions, System, Value};
+
+fn fmus() -> Option<PathBuf> {
+    let dir = std::env::var_os("PROPER_FMUS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmus"));
+    if dir.join("Rotor.fmu").exists() {
+        Some(std::fs::canonicalize(dir).unwrap())
+    } else {
+        eprintln!(
+            "skipping: no Rotor.fmu in {} (run `cargo xtask fmus` or set PROPER_FMUS)",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn system(fmus: &Path, algorithm: &str, threads: usize) -> System {
+    let dir = std::env::temp_dir().join(format!(
+        "orch-fmus-{}-{algorithm}-{threads}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("tq.csv"), "time,torque\n0,1\n10,1\n").unwrap();
+    let text = format!(
+        r#"
+[experiment]
+stop_time = 3.0
+step = 0.01
+algorithm = "{algorithm}"
+threads = {threads}
+[[units]]
+name = "R1"
+fmu = "{f}/Rotor.fmu"
+parameters = {{ J = 0.5, b = 0.5 }}
+[[units]]
+name = "R2"
+fmu = "{f}/Rotor.fmu"
+parameters = {{ J = 1.0, b = 0.5 }}
+[[tables]]
+name = "drive"
+file = "tq.csv"
+[[connections]]
+from = "drive.torque"
+to = ["R1.torque", "R2.torque"]
+[outputs_of_interest]
+variables = ["R1.speed", "R2.speed"]
+"#,
+        f = fmus.display()
+    );
+    let spec = SystemSpec::from_toml_str(&text, Path::new("fmus.toml")).unwrap();
+    System::build(spec, &dir, "fmus.toml", &mut FmuLoader::default()).unwrap()
+}
+
+#[test]
+fn rotor_fmus_match_the_analytic_solution_and_book_their_activity() {
+    let Some(f) = fmus() else { return };
+    let mut sys = system(&f, "gauss-seidel", 1);
+    let r = sys.run(RunOptions::default()).unwrap();
+    assert_eq!(r.steps, 300);
+    let t = r.series("time").unwrap();
+    let w1 = r.series("R1.speed").unwrap();
+    let w2 = r.series("R2.speed").unwrap();
+    for i in 0..t.len() {
+        assert!(
+            (w1[i] - 2.0 * (1.0 - (-t[i]).exp())).abs() < 1e-6,
+            "R1 at {}",
+            t[i]
+        );
+        assert!(
+            (w2[i] - 2.0 * (1.0 - (-t[i] / 2.0).exp())).abs() < 1e-6,
+            "R2 at {}",
+            t[i]
+        );
+    }
+    // Final values of locals (what the reducer reads): kinetic-energy activity = J w^2 / 2
+    // (monotonic spin-up), and port energy = inertia activity + friction activity.
+    let w = *w1.last().unwrap();
+    let ja = r.final_value("R1.J.activity").unwrap();
+    let ba = r.final_value("R1.B.activity").unwrap();
+    let port = r.final_value("R1.port_energy").unwrap();
+    assert!(
+        (ja - 0.25 * w * w).abs() < 1e-6,
+        "J.activity {ja} vs {}",
+        0.25 * w * w
+    );
+    assert!(
+        (port - ja - ba).abs() < 1e-6 * port,
+        "port {port} vs {ja} + {ba}"
+    );
+    assert!(r.unit_stats.iter().all(|u| u.steps == 300));
+
+    // Remove the friction of R1, run again (fmi2Reset): w = t / J = 2 t.
+    sys.set_value("R1.B.removed", Value::Boolean(true)).unwrap();
+    let r2 = sys
+        .run(RunOptions {
+            stop_time: Some(1.0),
+            ..Default::default()
+        })
+        .unwrap();
+    assert!((r2.series("R1.speed").unwrap().last().unwrap() - 2.0).abs() < 1e-9);
+    assert_eq!(r2.final_value("R1.B.activity"), Some(0.0));
+}
+
+#[test]
+fn threaded_jacobi_on_fmus_matches_serial() {
+    let Some(f) = fmus() else { return };
+    let serial = system(&f, "jacobi", 1).run(RunOptions::default()).unwrap();
+    let threaded = system(&f, "jacobi", 2).run(RunOptions::default()).unwrap();
+    assert_eq!(serial.names, threaded.names);
+    assert_eq!(serial.columns, threaded.columns);
+}
