@@ -137,3 +137,29 @@ fn proper_simulate_agrees_with_fmpy_to_1e_12() {
     // The run did something: the rotor turned.
     assert!(b.last().unwrap()[2].abs() > 0.1);
 }
+
+/// The two-rotor chain of `systems/examples/two-rotors` under fmpy's SSP runner and
+/// `proper run` (Jacobi): the script builds the .ssp, runs both and compares.
+#[test]
+fn proper_run_jacobi_agrees_with_fmpy_ssp_runner() {
+    let (Some(py), Some(fmus)) = (python(), fmus()) else {
+        return;
+    };
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../systems/examples/two-rotors/compare.py");
+    let o = Command::new(&py)
+        .arg(&script)
+        .arg("--fmu")
+        .arg(fmus.join("Rotor.fmu"))
+        .arg("--proper")
+        .arg(env!("CARGO_BIN_EXE_proper"))
+        .args(["--stop-time", "2", "--tol", "1e-12"])
+        .output()
+        .expect("run python");
+    let out = String::from_utf8_lossy(&o.stdout);
+    eprintln!("{out}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success() && out.contains("agree"),
+        "fmpy SSP and proper disagree:\n{out}"
+    );
+}
