@@ -607,7 +607,20 @@ fn run(
     };
     let outcome = system.run(options);
     forward_logs(&system, log);
-    let (result, failure) = split_outcome(outcome)?;
+    let (result, failure) = match split_outcome(outcome) {
+        Ok(x) => x,
+        Err(f) => {
+            // Failed before stepping (initialization): no results, but the summary says why.
+            if f.code == 1 {
+                let empty = RunResult {
+                    warnings: system.warnings().to_vec(),
+                    ..Default::default()
+                };
+                write_summary(out, system_path, &empty, Some(&f.message))?;
+            }
+            return Err(f);
+        }
+    };
     write_run(out, system_path, &result, failure.as_deref())?;
     for p in plots {
         let series = vec![(p.clone(), result.series(p).unwrap_or_default().to_vec())];
@@ -664,6 +677,15 @@ fn write_run(
     output::write_atomic(&out.join("results.csv"), |w| r.write_csv(w))?;
     output::write_atomic(&out.join("units.csv"), |w| r.write_units_csv(w))?;
     output::write_atomic(&out.join("bonds.csv"), |w| r.write_bonds_csv(w))?;
+    write_summary(out, system_path, r, failure)
+}
+
+fn write_summary(
+    out: &Path,
+    system_path: &Path,
+    r: &RunResult,
+    failure: Option<&str>,
+) -> Result<(), Failure> {
     let summary = serde_json::json!({
         "tool": "proper",
         "version": env!("CARGO_PKG_VERSION"),
@@ -679,7 +701,7 @@ fn write_run(
         "units": r.unit_stats,
         "bonds": r.bonds,
         "warnings": r.warnings,
-        "files": ["results.csv", "units.csv", "bonds.csv", "summary.json"],
+        "files": if r.time.is_empty() { vec!["summary.json"] } else { vec!["results.csv", "units.csv", "bonds.csv", "summary.json"] },
     });
     output::write_atomic(&out.join("summary.json"), |w| {
         serde_json::to_writer_pretty(&mut *w, &summary).map_err(std::io::Error::other)?;

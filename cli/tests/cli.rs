@@ -519,6 +519,17 @@ fn a_unit_failing_mid_run_exits_1_and_keeps_the_results() {
         "{}",
         stderr(&o)
     );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("out/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["status"], "failed");
+    assert!(
+        summary["error"]
+            .as_str()
+            .unwrap()
+            .contains("exitInitializationMode")
+    );
+    assert_eq!(summary["files"][0], "summary.json");
 }
 
 #[test]
