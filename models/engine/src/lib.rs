@@ -92,7 +92,7 @@ pub const VARIABLES: &[VarDecl] = &[
     real!(Local, "friction_torque", "N.m", "Friction plus accessory torque of Engine\\B", ro sim.current().friction_torque),
     real!(Local, "indicated_power", "W", "Indicated power entering the crank (the unit's source)", ro sim.current().indicated_power),
     real!(Local, "idle_integral", "N.m", "Idle-governor integral state", ro sim.state()[physics::IDLE]),
-    real!(Parameter, "J", "kg.m2", "Crank, flywheel and damper inertia (S12/S13, C)", rw sim.params.j),
+    real!(Parameter, "J", "kg.m2", "Crank, flexplate, damper and converter-pump inertia (S12/S13 + parameters.md 4; C)", rw sim.params.j),
     real!(Parameter, "B_T0", "N.m", "Motoring friction, constant term (S12 analog, C)", rw sim.params.friction_t0),
     real!(Parameter, "B_c1", "N.m.s/rad", "Motoring friction, linear term (0.015 N.m/rpm; C)", rw sim.params.friction_c1),
     real!(Parameter, "B_c2", "kg.m2", "Motoring friction, quadratic term in N.m.s2/rad2 (6e-6 N.m/rpm2; C)", rw sim.params.friction_c2),

@@ -24,8 +24,11 @@ pub const FULL_LOAD_TORQUE: [f64; 13] = [
 /// Every parameter of the engine unit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EngineParams {
-    /// `J`: rotating inertia of crank, flywheel/flexplate and damper (kg·m²).
-    /// 1.0; S12 (FMTV 6.6 L: 1.1), S13 (OM936 crank only 0.43); conf C.
+    /// `J`: everything that turns rigidly with the crank (kg·m²): crank, flexplate and
+    /// damper 1.0 (S12 FMTV 6.6 L: 1.1; S13 OM936 crank only 0.43; conf C) plus the
+    /// torque-converter pump — impeller, housing and ½ fluid — 0.35 (parameters.md §4,
+    /// conf C), bolted to the flexplate. The Drivetrain unit starts at the fluid coupling
+    /// and has no pump inertia, so it is lumped here: 1.35.
     pub j: f64,
     /// `B_T0`: constant term of the motoring friction T_f = T0 + c1·ω + c2·ω² (N·m).
     /// 50 N·m (= 50 + 0.015 n + 6e-6 n², n in rpm); S12 loss map as analog; conf C.
@@ -83,7 +86,7 @@ pub struct EngineParams {
     /// `omega_idle`: low-idle speed set point (rad/s). 700 rpm; §2; conf C.
     pub omega_idle: f64,
     /// `idle_kp`: idle-governor proportional gain, indicated torque per speed error
-    /// (N·m·s/rad). 15; tuned: a 87 N·m converter load step at idle sags to 620 rpm, overshoot < 3 rpm
+    /// (N·m·s/rad). 15; tuned: a 87 N·m converter load step at idle sags to 630 rpm, overshoot < 3 rpm
     /// (the one-cycle injection lag, 170 ms at 700 rpm, limits what a higher gain buys).
     pub idle_kp: f64,
     /// `idle_ki`: idle-governor integral gain (N·m/rad). 40; tuned.
@@ -100,7 +103,7 @@ pub struct EngineParams {
 impl Default for EngineParams {
     fn default() -> Self {
         Self {
-            j: 1.0,
+            j: 1.35,
             friction_t0: 50.0,
             friction_c1: 0.015 / RAD_S_PER_RPM,
             friction_c2: 6e-6 / (RAD_S_PER_RPM * RAD_S_PER_RPM),
