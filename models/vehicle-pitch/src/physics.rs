@@ -709,8 +709,14 @@ impl Sim {
         let der = &self.der;
         let mut out = Vertical {
             q: [0.0; NP],
-            susp_deflection: [der.f_susp0[0] / der.k_susp[0], der.f_susp0[1] / der.k_susp[1]],
-            tire_deflection: [der.f_tire0[0] / der.k_tire[0], der.f_tire0[1] / der.k_tire[1]],
+            susp_deflection: [
+                der.f_susp0[0] / der.k_susp[0],
+                der.f_susp0[1] / der.k_susp[1],
+            ],
+            tire_deflection: [
+                der.f_tire0[0] / der.k_tire[0],
+                der.f_tire0[1] / der.k_tire[1],
+            ],
             fz: [0.0; 2],
             susp_damp_power: [0.0; 2],
             tire_damp_power: [0.0; 2],
@@ -780,10 +786,15 @@ impl Sim {
         };
         let x = omega / par.omega_eps;
         let (mut t_brake, mut dt_brake) = (0.0, 0.0);
-        if !self.removed(tire(i, TIRE_B_BRAKE)) {
-            let b = inp.brake;
-            t_brake = b * (der.t_brake_max[i] * x.tanh() + n * par.c_brake_visc * omega);
-            dt_brake = b * (der.t_brake_max[i] * sech2(x) / par.omega_eps + n * par.c_brake_visc);
+        let b = inp.brake;
+        if !self.removed(tire(i, TIRE_B_BRAKE)) && b > 0.0 {
+            // Coulomb torque b T_max tanh(ω / (b ω_ε)): the regularisation width scales
+            // with the command so that the slope at zero speed is T_max / ω_ε for any
+            // command (the stability limit of the explicit step does not change, and a
+            // light brake holds as firmly as a full one).
+            let xb = omega / (b * par.omega_eps);
+            t_brake = b * der.t_brake_max[i] * xb.tanh() + b * n * par.c_brake_visc * omega;
+            dt_brake = der.t_brake_max[i] * sech2(xb) / par.omega_eps + b * n * par.c_brake_visc;
         }
         let (mut t_bearing, mut dt_bearing) = (0.0, 0.0);
         if !self.removed(tire(i, TIRE_B_BEARING)) {
@@ -853,7 +864,11 @@ impl Sim {
         } else {
             (w - reach, w)
         };
-        for _ in 0..100 {
+        // Safeguarded Newton (rtsafe): bisect whenever the Newton step leaves the bracket
+        // or does not halve the previous step (the steep tanh of a brake near zero speed
+        // otherwise makes Newton cycle across it).
+        let mut previous_step = hi - lo;
+        for _ in 0..200 {
             let ev = f(w);
             let g = ev.net_torque;
             if g == 0.0 {
@@ -864,16 +879,20 @@ impl Sim {
             } else {
                 hi = w;
             }
-            let newton = w - g / ev.d_net_torque;
-            w = if newton > lo && newton < hi {
-                newton
+            let delta = g / ev.d_net_torque;
+            let newton = w - delta;
+            let step = if newton > lo && newton < hi && delta.abs() <= 0.5 * previous_step.abs() {
+                w = newton;
+                delta
             } else {
-                0.5 * (lo + hi)
+                let mid = 0.5 * (lo + hi);
+                let step = w - mid;
+                w = mid;
+                step
             };
-            if (hi - lo).abs() <= 1e-13 * (1.0 + w.abs())
-                || (g / ev.d_net_torque).abs() <= 1e-14 * (1.0 + w.abs())
-            {
-                break;
+            previous_step = step;
+            if step.abs() <= 1e-14 * (1.0 + w.abs()) || (hi - lo) <= 1e-14 * (1.0 + w.abs()) {
+                return w;
             }
         }
         w
@@ -994,6 +1013,8 @@ impl Sim {
             q,
             normal_load: fz,
             acceleration: pdot[V],
+            susp_deflection: vert.susp_deflection,
+            tire_deflection: vert.tire_deflection,
             ..Eval::default()
         };
         ev.ds[0] = p[V];
@@ -1031,7 +1052,7 @@ impl Sim {
             };
         }
         ev.port_power = inp.drive_torque * p[WR];
-        ev.gravity_power = dot(&qg, &p) + vert.preload_power;
+        ev.gravity_power = dot(&qg, &p) - vert.preload_power;
         ev
     }
 

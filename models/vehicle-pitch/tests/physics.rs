@@ -1,0 +1,491 @@
+//! Physics checks of the VehiclePitch unit with known answers: static equilibrium,
+//! coast-down, constant-torque acceleration and slip, braking to standstill, load
+//! transfer, energy balance, convergence, every single-element removal, the paper's
+//! reduced set, and bit-identical continuation after a clone.
+
+use energy::{Integrator, RemovalSet};
+use vehicle_pitch::elements::*;
+use vehicle_pitch::params::{Params, TYRES_FRONT, TYRES_REAR};
+use vehicle_pitch::physics::*;
+use vehicle_pitch::tyre;
+
+const H: f64 = 1e-3;
+
+fn sim(removed: RemovalSet, integrator: Integrator, h: f64, v_start: f64) -> Sim {
+    Sim::new(
+        Params::default(),
+        removed,
+        integrator,
+        h,
+        v_start,
+        &Inputs::default(),
+    )
+    .unwrap()
+}
+
+/// Accelerate, coast, brake to a stop and hold (20 s).
+fn accel_brake(t: f64) -> Inputs {
+    if t < 8.0 {
+        Inputs {
+            drive_torque: 15_000.0,
+            brake: 0.0,
+            slope: 0.0,
+        }
+    } else if t < 10.0 {
+        Inputs::default()
+    } else {
+        Inputs {
+            drive_torque: 0.0,
+            brake: 0.3,
+            slope: 0.0,
+        }
+    }
+}
+
+/// Runs `duration` with communication step `dt` and returns the speed trace.
+fn run(
+    s: &mut Sim,
+    duration: f64,
+    dt: f64,
+    input: impl Fn(f64) -> Inputs,
+) -> Result<Vec<f64>, String> {
+    let n = (duration / dt).round() as usize;
+    let mut trace = Vec::with_capacity(n);
+    for k in 0..n {
+        s.step(dt, &input(k as f64 * dt))?;
+        trace.push(s.out.p[V]);
+    }
+    Ok(trace)
+}
+
+fn paper_reduced_set() -> RemovalSet {
+    let mut r = RemovalSet::NONE;
+    r.set(BODY_MY, true);
+    r.set(BODY_J, true);
+    for i in 0..2 {
+        r.set(axle(i, AXLE_MY), true);
+        r.set(axle(i, AXLE_C_SUSP), true);
+        r.set(axle(i, AXLE_B_SUSP), true);
+        r.set(tire(i, TIRE_C_TIRE), true);
+        r.set(tire(i, TIRE_B_TIRE), true);
+        r.set(tire(i, TIRE_B_BEARING), true);
+    }
+    r
+}
+
+fn total_cg_height(p: &Params) -> f64 {
+    (p.m_body * p.h_cg + (p.m_axle_front + p.m_axle_rear) * p.r_wheel) / p.total_mass()
+}
+
+#[test]
+fn static_equilibrium_loads_deflections_and_pitch_settle() {
+    let p = Params::default();
+    let mut s = sim(RemovalSet::NONE, Integrator::Euler, H, 0.0);
+    let rest = Inputs::default();
+    assert!(s.set_vertical_position(Y, 0.03, &rest));
+    assert!(s.set_vertical_position(TH, 0.01, &rest));
+    assert!(s.set_vertical_position(ZR, -0.01, &rest));
+    run(&mut s, 10.0, H, |_| rest).unwrap();
+    let mg = p.total_mass() * p.g;
+    let o = s.out;
+    println!(
+        "static loads {:?} N, susp deflection {:?} m, tyre deflection {:?} m, pitch {:e}",
+        o.normal_load, o.susp_deflection, o.tire_deflection, o.q[TH]
+    );
+    assert!((o.normal_load[0] + o.normal_load[1] - mg).abs() < 1e-6 * mg);
+    assert!((o.normal_load[0] / mg - p.front_load_fraction).abs() < 1e-6);
+    // Sprung weight on each spring, unsprung weight on top of it on the tyres.
+    let sprung_front = (p.front_load_fraction * p.total_mass() - p.m_axle_front) * p.g;
+    let sprung_rear = ((1.0 - p.front_load_fraction) * p.total_mass() - p.m_axle_rear) * p.g;
+    assert!((sprung_front + sprung_rear - p.m_body * p.g).abs() < 1e-9 * mg);
+    assert!(
+        (o.susp_deflection[0] - sprung_front / p.k_susp_front).abs() < 1e-6,
+        "{}",
+        o.susp_deflection[0]
+    );
+    assert!((o.susp_deflection[1] - sprung_rear / p.k_susp_rear).abs() < 1e-6);
+    assert!((o.tire_deflection[0] - o.normal_load[0] / (TYRES_FRONT * p.k_tire)).abs() < 1e-7);
+    assert!((o.tire_deflection[1] - o.normal_load[1] / (TYRES_REAR * p.k_tire)).abs() < 1e-7);
+    assert!(
+        o.q[TH].abs() < 1e-7 && o.q[Y].abs() < 1e-7,
+        "pitch {} heave {}",
+        o.q[TH],
+        o.q[Y]
+    );
+    assert!(o.p[V].abs() < 1e-4, "the truck must not roll: {}", o.p[V]);
+}
+
+#[test]
+fn coast_down_deceleration_is_aero_plus_rolling_over_effective_mass() {
+    let p = Params::default();
+    let mut s = sim(RemovalSet::NONE, Integrator::Rk4, H, 25.0);
+    run(&mut s, 3.0, H, |_| Inputs::default()).unwrap();
+    let v = s.out.p[V];
+    let mg = p.total_mass() * p.g;
+    let aero = 0.5 * p.rho_air * p.cda * v * v;
+    let rolling = p.crr * mg;
+    let omega = [s.out.p[WF], s.out.p[WR]];
+    let bearing = (TYRES_FRONT
+        * (p.t_bearing * (omega[0] / p.omega_eps).tanh() + p.c_bearing * omega[0])
+        + TYRES_REAR * (p.t_bearing * (omega[1] / p.omega_eps).tanh() + p.c_bearing * omega[1]))
+        / p.r_wheel;
+    let m_eff = p.total_mass() + (p.j_wheel_front + p.j_wheel_rear) / (p.r_wheel * p.r_wheel);
+    let expected = -(aero + rolling + bearing) / m_eff;
+    println!(
+        "coast-down at {v:.3} m/s: a = {:.5} m/s2, expected {expected:.5}",
+        s.out.acceleration
+    );
+    assert!(
+        (s.out.acceleration / expected - 1.0).abs() < 0.01,
+        "{} vs {expected}",
+        s.out.acceleration
+    );
+}
+
+#[test]
+fn constant_drive_torque_acceleration_slip_and_load_transfer() {
+    let p = Params::default();
+    let torque = 10_000.0;
+    let mut s = sim(RemovalSet::NONE, Integrator::Rk4, H, 0.0);
+    run(&mut s, 4.0, H, |_| Inputs {
+        drive_torque: torque,
+        brake: 0.0,
+        slope: 0.0,
+    })
+    .unwrap();
+    let o = s.out;
+    let v = o.p[V];
+    let mg = p.total_mass() * p.g;
+    let aero = 0.5 * p.rho_air * p.cda * v * v;
+    let bearing = (TYRES_FRONT * (p.t_bearing + p.c_bearing * o.p[WF])
+        + TYRES_REAR * (p.t_bearing + p.c_bearing * o.p[WR]))
+        / p.r_wheel;
+    let m_eff = p.total_mass() + (p.j_wheel_front + p.j_wheel_rear) / (p.r_wheel * p.r_wheel);
+    let expected = (torque / p.r_wheel - aero - p.crr * mg - bearing) / m_eff;
+    // Slip of the driven axle: the Magic Formula inverse of the traction force, and
+    // close to the linear estimate F_x / C_kappa at this small slip.
+    let slip = (p.r_wheel * o.p[WR] - v) / v;
+    let fz = o.normal_load[1] / TYRES_REAR;
+    let (mut lo, mut hi) = (0.0, 0.1);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if TYRES_REAR * tyre::longitudinal_force(&p.pacejka, mid, fz) < o.traction[1] {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let slip_mf = 0.5 * (lo + hi);
+    let c_kappa = TYRES_REAR * tyre::slip_stiffness(&p.pacejka, fz);
+    let slip_linear = o.traction[1] / c_kappa;
+    // Load transfer m a h / L (h of the whole truck).
+    let transfer = o.normal_load[1] - (1.0 - p.front_load_fraction) * mg;
+    let transfer_expected = p.total_mass() * o.acceleration * total_cg_height(&p) / p.wheelbase;
+    println!(
+        "T = {torque} N.m at {v:.3} m/s: a = {:.4} (expected {expected:.4}), slip {slip:.5} (MF inverse {slip_mf:.5}, F_x/C_k {slip_linear:.5}), rear load +{transfer:.0} N (m a h/L {transfer_expected:.0} N), pitch {:.5} rad",
+        o.acceleration, o.q[TH]
+    );
+    assert!((o.acceleration / expected - 1.0).abs() < 0.01);
+    assert!((slip / slip_mf - 1.0).abs() < 0.01, "{slip} vs {slip_mf}");
+    assert!(
+        (slip / slip_linear - 1.0).abs() < 0.10,
+        "{slip} vs {slip_linear}"
+    );
+    assert!(
+        (transfer / transfer_expected - 1.0).abs() < 0.10,
+        "{transfer} vs {transfer_expected}"
+    );
+    assert!(o.q[TH] > 0.0, "squat under acceleration: nose up");
+}
+
+#[test]
+fn braking_to_standstill_stops_and_stays_stopped() {
+    for brake in [0.3, 1.0] {
+        let mut s = sim(RemovalSet::NONE, Integrator::Euler, H, 20.0);
+        let input = |_| Inputs {
+            drive_torque: 0.0,
+            brake,
+            slope: 0.0,
+        };
+        let mut x_max = f64::NEG_INFINITY;
+        let mut min_speed = f64::INFINITY;
+        let mut stop_time = None;
+        for k in 0..25_000 {
+            s.step(H, &input(0.0)).unwrap();
+            x_max = x_max.max(s.s[0]);
+            min_speed = min_speed.min(s.out.p[V]);
+            if stop_time.is_none() && s.out.p[V] < 0.01 {
+                stop_time = Some(k as f64 * H);
+            }
+            assert!(s.s.iter().all(|v| v.is_finite()));
+        }
+        let x_before = s.s[0];
+        let hold = run(&mut s, 10.0, H, input).unwrap();
+        let rock_back = x_max - s.s[0];
+        println!(
+            "brake {brake}: stopped (v < 1 cm/s) after {:.2} s at {x_max:.3} m; rock-back on the tyre carcass {:.1} mm (peak reverse speed {min_speed:.3} m/s); creep over the last 10 s {:.1e} m; final v {:.1e} m/s",
+            stop_time.unwrap(),
+            1e3 * rock_back,
+            s.s[0] - x_before,
+            s.out.p[V]
+        );
+        assert!(hold.iter().all(|v| v.is_finite()));
+        // The braking force leaves the carcass (and suspension) deflected; releasing it
+        // rocks the truck back. The regularised brake (no static friction) lets the wheel
+        // turn back a little under that load, so this is ~0.1 m, not a roll-away.
+        assert!(rock_back < 0.15, "rolls back {rock_back} m after stopping");
+        assert!(
+            (s.s[0] - x_before).abs() < 1e-4,
+            "creep {}",
+            s.s[0] - x_before
+        );
+        assert!(s.out.p[V].abs() < 1e-6 && s.out.p[WR].abs() < 1e-5);
+    }
+}
+
+#[test]
+fn energy_balance_over_an_accel_brake_run() {
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        let mut s = sim(RemovalSet::NONE, integrator, H, 0.0);
+        run(&mut s, 20.0, H, accel_brake).unwrap();
+        let share = s.residual_energy / s.total_activity();
+        println!(
+            "{integrator:?}: integral |residual| = {:.1} J of total activity {:.4e} J ({:.4} %)",
+            s.residual_energy,
+            s.total_activity(),
+            100.0 * share
+        );
+        assert!(share < 0.005, "{share}");
+        // Port energy = stored energy at the end + dissipated energy.
+        let stored: f64 = s.energies(&s.s).iter().sum();
+        let dissipated: f64 = (0..N_ELEMENTS)
+            .filter(|&k| {
+                !matches!(
+                    ELEMENTS[k].kind,
+                    energy::ElementKind::Inertia | energy::ElementKind::Compliance
+                )
+            })
+            .map(|k| s.meters[k].activity)
+            .sum();
+        let balance = s.port_energy + s.gravity_energy - stored - dissipated;
+        assert!(
+            balance.abs() < 0.005 * s.port_energy,
+            "{balance} of {}",
+            s.port_energy
+        );
+    }
+}
+
+#[test]
+fn euler_converges_to_rk4() {
+    let reference = run(
+        &mut sim(RemovalSet::NONE, Integrator::Rk4, 2.5e-4, 0.0),
+        20.0,
+        1e-3,
+        accel_brake,
+    )
+    .unwrap();
+    let err = |integrator, h| {
+        let trace = run(
+            &mut sim(RemovalSet::NONE, integrator, h, 0.0),
+            20.0,
+            1e-3,
+            accel_brake,
+        )
+        .unwrap();
+        trace
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let e1 = err(Integrator::Euler, 1e-3);
+    let e2 = err(Integrator::Euler, 5e-4);
+    let r1 = err(Integrator::Rk4, 1e-3);
+    println!(
+        "max speed error vs RK4(2.5e-4): Euler 1e-3 {e1:.3e}, Euler 5e-4 {e2:.3e} (ratio {:.2}), RK4 1e-3 {r1:.3e} m/s",
+        e1 / e2
+    );
+    assert!(e1 < 0.05, "{e1}");
+    assert!((1.5..2.6).contains(&(e1 / e2)), "first order: {}", e1 / e2);
+    assert!(r1 < 1e-3 * e1.max(1e-9) || r1 < 1e-6, "{r1}");
+}
+
+#[test]
+fn every_single_element_removal_runs_or_is_rejected_by_name() {
+    for k in 0..N_ELEMENTS {
+        let mut r = RemovalSet::NONE;
+        r.set(k, true);
+        match Sim::new(
+            Params::default(),
+            r,
+            Integrator::Euler,
+            H,
+            0.0,
+            &Inputs::default(),
+        ) {
+            Ok(mut s) => {
+                let trace = run(&mut s, 20.0, H, accel_brake)
+                    .unwrap_or_else(|e| panic!("{}: {e}", ELEMENTS[k].name));
+                let peak = trace.iter().cloned().fold(0.0, f64::max);
+                assert!(trace.iter().all(|v| v.is_finite()), "{}", ELEMENTS[k].name);
+                assert_eq!(s.meters[k].activity, 0.0, "{}", ELEMENTS[k].name);
+                println!(
+                    "{:34} runs: {:2} states, peak {peak:.3} m/s, residual share {:.4} %",
+                    ELEMENTS[k].name,
+                    s.n_states(),
+                    100.0 * s.residual_energy / s.total_activity()
+                );
+            }
+            Err(m) => {
+                println!("{:34} rejected: {m}", ELEMENTS[k].name);
+                assert!(m.contains(ELEMENTS[k].name), "{m}");
+            }
+        }
+    }
+}
+
+#[test]
+fn paper_reduced_set_has_no_vertical_states_and_tracks_the_full_speed() {
+    let p = Params::default();
+    let full = run(
+        &mut sim(RemovalSet::NONE, Integrator::Euler, H, 0.0),
+        20.0,
+        H,
+        accel_brake,
+    )
+    .unwrap();
+    let mut reduced = sim(paper_reduced_set(), Integrator::Euler, H, 0.0);
+    let n_full = sim(RemovalSet::NONE, Integrator::Euler, H, 0.0).n_states();
+    assert_eq!(n_full, 14);
+    assert_eq!(
+        reduced.n_states(),
+        6,
+        "x, v, two wheel speeds, two slip states"
+    );
+    // Quasi-static load transfer under the acceleration phase.
+    run(&mut reduced, 3.0, H, accel_brake).unwrap();
+    let o = reduced.out;
+    let mg = p.total_mass() * p.g;
+    assert!((o.normal_load[0] + o.normal_load[1] - mg).abs() < 1e-6 * mg);
+    let transfer = o.normal_load[1] - (1.0 - p.front_load_fraction) * mg;
+    let expected = p.total_mass() * o.acceleration * total_cg_height(&p) / p.wheelbase;
+    assert_eq!(o.q[TH], 0.0);
+    let rest = run(&mut reduced, 17.0, H, |t| accel_brake(t + 3.0)).unwrap();
+    let red: Vec<f64> = std::iter::repeat_n(f64::NAN, 3000).chain(rest).collect();
+    let err = full
+        .iter()
+        .zip(&red)
+        .skip(3000)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let peak = full.iter().cloned().fold(0.0, f64::max);
+    println!(
+        "reduced: {} states (full {n_full}); rear load +{transfer:.0} N (m a h/L {expected:.0}); max speed error after 3 s {err:.4} m/s of peak {peak:.2} m/s",
+        reduced.n_states()
+    );
+    assert!(
+        (transfer / expected - 1.0).abs() < 0.10,
+        "{transfer} vs {expected}"
+    );
+    assert!(err < 0.01 * peak, "{err}");
+}
+
+#[test]
+fn reduced_full_speed_error_from_start() {
+    let full = run(
+        &mut sim(RemovalSet::NONE, Integrator::Euler, H, 0.0),
+        20.0,
+        H,
+        accel_brake,
+    )
+    .unwrap();
+    let red = run(
+        &mut sim(paper_reduced_set(), Integrator::Euler, H, 0.0),
+        20.0,
+        H,
+        accel_brake,
+    )
+    .unwrap();
+    let err = full
+        .iter()
+        .zip(&red)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let rms = (full
+        .iter()
+        .zip(&red)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        / full.len() as f64)
+        .sqrt();
+    println!("reduced vs full over 20 s: max |dv| {err:.4} m/s, rms {rms:.4} m/s");
+    assert!(err < 0.2, "{err}");
+}
+
+#[test]
+fn clone_then_continue_is_bit_identical() {
+    let mut a = sim(RemovalSet::NONE, Integrator::Rk4, H, 0.0);
+    run(&mut a, 9.0, H, accel_brake).unwrap();
+    let mut b = a.clone();
+    run(&mut a, 3.0, H, |t| accel_brake(t + 9.0)).unwrap();
+    run(&mut b, 3.0, H, |t| accel_brake(t + 9.0)).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.s.map(f64::to_bits), b.s.map(f64::to_bits));
+}
+
+#[test]
+fn stable_internal_steps() {
+    // The 20 s accel/brake run at increasing internal steps (communication every 10 ms):
+    // "stable" = finite and within 50 % of the fine RK4 speed trace (no blow-up),
+    // "accurate" = within 2 % of the peak speed everywhere.
+    let reference = run(
+        &mut sim(RemovalSet::NONE, Integrator::Rk4, 2.5e-4, 0.0),
+        20.0,
+        1e-2,
+        accel_brake,
+    )
+    .unwrap();
+    let peak = reference.iter().cloned().fold(0.0, f64::max);
+    for removed in [RemovalSet::NONE, paper_reduced_set()] {
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            let (mut stable, mut accurate) = (Vec::new(), Vec::new());
+            for h in [1e-3, 1.25e-3, 2e-3, 2.5e-3, 3.125e-3, 5e-3, 1e-2] {
+                let Ok(trace) = run(
+                    &mut sim(removed, integrator, h, 0.0),
+                    20.0,
+                    1e-2,
+                    accel_brake,
+                ) else {
+                    continue;
+                };
+                let err = trace
+                    .iter()
+                    .zip(&reference)
+                    .map(|(a, b)| {
+                        if a.is_finite() {
+                            (a - b).abs()
+                        } else {
+                            f64::INFINITY
+                        }
+                    })
+                    .fold(0.0, f64::max);
+                if err < 0.5 * peak {
+                    stable.push(h);
+                }
+                if err < 0.02 * peak {
+                    accurate.push(h);
+                }
+            }
+            println!(
+                "{} {integrator:?}: stable at {stable:?}, accurate (2 %) at {accurate:?}",
+                if removed.is_empty() {
+                    "full"
+                } else {
+                    "reduced"
+                }
+            );
+            assert!(accurate.contains(&1e-3));
+        }
+    }
+}
