@@ -899,6 +899,9 @@ impl Sim {
 
     /// Lossy transformer: torque delivered downstream and its slope w.r.t. the input torque.
     fn transform(&self, tau: f64, r: f64, f: f64, omega_in: f64) -> (f64, f64) {
+        if f == 0.0 {
+            return (r * tau, r);
+        }
         let s = smooth_sign(omega_in, self.params.omega_smooth);
         (
             r * (tau - f * tau.abs() * s),
@@ -1135,6 +1138,7 @@ impl Sim {
         x: &[f64; MAX_STATES],
         z: &mut [f64; MAX_MASSLESS],
         failed: &mut bool,
+        full: bool,
     ) -> Eval {
         let p = &self.params;
         let fr = self.frame(layout, shift_elapsed);
@@ -1149,6 +1153,10 @@ impl Sim {
         let mut pump_chain_torque = lt.tc_pump;
         let mut drive = 0.0;
         for (gi, g) in layout.groups().iter().enumerate() {
+            if !full && g.kind != GroupKind::Inertial {
+                // Inside the integrator's stages only the accelerations matter.
+                continue;
+            }
             let demand = self.right_demand(&lt, g);
             match g.kind {
                 GroupKind::Pump => {
@@ -1203,7 +1211,9 @@ impl Sim {
                             self.sweep(layout, &fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec);
                         -r / da
                     };
-                    self.sweep(layout, &fr, g, &omega, w[gi], tl, a, demand, &mut rec);
+                    if full {
+                        self.sweep(layout, &fr, g, &omega, w[gi], tl, a, demand, &mut rec);
+                    }
                     dx[g.slot] = a;
                 }
                 GroupKind::Massless => {
@@ -1216,6 +1226,21 @@ impl Sim {
             if layout.link_kept[l] {
                 dx[layout.spring_slot[l]] = lt.twist_rate[l];
             }
+        }
+        if !full {
+            return Eval {
+                dx,
+                omega,
+                power: [0.0; N_ELEMENTS],
+                pump_torque: 0.0,
+                turbine_torque: lt.tc_turbine,
+                drive_torque: 0.0,
+                power_residual: 0.0,
+                gear_ratio: fr.gear.ratio,
+                blend: fr.gear.blend,
+                stored_energy: 0.0,
+                dissipation: 0.0,
+            };
         }
         // Element powers.
         let mut power = [0.0; N_ELEMENTS];
@@ -1294,6 +1319,7 @@ impl Sim {
             &self.x.clone(),
             &mut z,
             &mut failed,
+            true,
         );
         self.z = z;
         self.solver_failure |= failed;
@@ -1341,15 +1367,28 @@ impl Sim {
             if ns > 0 {
                 let integrator = self.integrator;
                 integrator.step(ns, self.time, &mut x, h, |t, xs, dx| {
-                    let e =
-                        self.evaluate(layout, elapsed0 + (t - self.time), xs, &mut z, &mut failed);
+                    let e = self.evaluate(
+                        layout,
+                        elapsed0 + (t - self.time),
+                        xs,
+                        &mut z,
+                        &mut failed,
+                        false,
+                    );
                     *dx = e.dx;
                 });
             }
             self.x = x;
             self.time += h;
             self.shift.advance(&self.params, h);
-            let e = self.evaluate(layout, self.shift.elapsed, &self.x, &mut z, &mut failed);
+            let e = self.evaluate(
+                layout,
+                self.shift.elapsed,
+                &self.x,
+                &mut z,
+                &mut failed,
+                true,
+            );
             self.z = z;
             if failed {
                 return Err(format!(
@@ -1433,14 +1472,22 @@ impl Sim {
                 probe.shift = Shift::new(gear, &self.params);
                 let mut z = z0;
                 let mut failed = false;
-                let e0 = probe.evaluate(layout, probe.shift.elapsed, &x0, &mut z, &mut failed);
+                let e0 =
+                    probe.evaluate(layout, probe.shift.elapsed, &x0, &mut z, &mut failed, false);
                 let mut jac = nalgebra::DMatrix::<f64>::zeros(ns, ns);
                 for col in 0..ns {
                     let d = 1e-6 * (1.0 + x0[col].abs());
                     let mut x1 = x0;
                     x1[col] += d;
                     let mut z1 = z;
-                    let e1 = probe.evaluate(layout, probe.shift.elapsed, &x1, &mut z1, &mut failed);
+                    let e1 = probe.evaluate(
+                        layout,
+                        probe.shift.elapsed,
+                        &x1,
+                        &mut z1,
+                        &mut failed,
+                        false,
+                    );
                     for row in 0..ns {
                         jac[(row, col)] = (e1.dx[row] - e0.dx[row]) / d;
                     }
@@ -1475,7 +1522,7 @@ impl Default for Sim {
 
 /// Default internal step (s): stable with RK4 for the full model with a margin (see the
 /// crate README for the measured limits).
-pub const DEFAULT_INTERNAL_STEP: f64 = 2.0e-4;
+pub const DEFAULT_INTERNAL_STEP: f64 = 5.0e-4;
 
 /// The stable-step estimate of a configuration.
 #[derive(Debug, Clone, PartialEq)]
