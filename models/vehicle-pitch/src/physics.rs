@@ -30,6 +30,9 @@
 //! With every vertical compliance removed this is the quasi-static load transfer
 //! (static split + inertia, aero and grade moments over the wheelbase).
 
+// Loops run over coordinate indices that address several arrays at once (N, M, p, q).
+#![allow(clippy::needless_range_loop)]
+
 use energy::{ActivityMeter, Integrator, RemovalSet};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};

@@ -313,7 +313,7 @@ fn euler_converges_to_rk4() {
 
 #[test]
 fn every_single_element_removal_runs_or_is_rejected_by_name() {
-    for k in 0..N_ELEMENTS {
+    for (k, element) in ELEMENTS.iter().enumerate() {
         let mut r = RemovalSet::NONE;
         r.set(k, true);
         match Sim::new(
@@ -326,20 +326,20 @@ fn every_single_element_removal_runs_or_is_rejected_by_name() {
         ) {
             Ok(mut s) => {
                 let trace = run(&mut s, 20.0, H, accel_brake)
-                    .unwrap_or_else(|e| panic!("{}: {e}", ELEMENTS[k].name));
+                    .unwrap_or_else(|e| panic!("{}: {e}", element.name));
                 let peak = trace.iter().cloned().fold(0.0, f64::max);
-                assert!(trace.iter().all(|v| v.is_finite()), "{}", ELEMENTS[k].name);
-                assert_eq!(s.meters[k].activity, 0.0, "{}", ELEMENTS[k].name);
+                assert!(trace.iter().all(|v| v.is_finite()), "{}", element.name);
+                assert_eq!(s.meters[k].activity, 0.0, "{}", element.name);
                 println!(
                     "{:34} runs: {:2} states, peak {peak:.3} m/s, residual share {:.4} %",
-                    ELEMENTS[k].name,
+                    element.name,
                     s.n_states(),
                     100.0 * s.residual_energy / s.total_activity()
                 );
             }
             Err(m) => {
-                println!("{:34} rejected: {m}", ELEMENTS[k].name);
-                assert!(m.contains(ELEMENTS[k].name), "{m}");
+                println!("{:34} rejected: {m}", element.name);
+                assert!(m.contains(element.name), "{m}");
             }
         }
     }

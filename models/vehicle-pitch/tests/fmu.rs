@@ -1,0 +1,232 @@
+//! The unit through the `FmuModel` trait: instantiate, structural switches through the
+//! declared `<var>.removed` setters, exit_initialization, do_step; the model
+//! description it declares; serialized state.
+
+use fmu_export::{FmuModel, InstanceContext};
+use model_description::VariableKind;
+use vehicle_pitch::elements::*;
+use vehicle_pitch::{REMOVED_SETTERS, VehiclePitch};
+
+const UNITS: [&str; 22] = [
+    "s",
+    "m",
+    "m/s",
+    "m/s2",
+    "rad",
+    "rad/s",
+    "rad/s2",
+    "N",
+    "N.m",
+    "N/m",
+    "N.s/m",
+    "N.m/rad",
+    "N.m.s/rad",
+    "kg",
+    "kg/s",
+    "kg.m2",
+    "W",
+    "J",
+    "Pa",
+    "m2",
+    "kg/m3",
+    "1/s",
+];
+
+fn instance() -> VehiclePitch {
+    VehiclePitch::instantiate(&InstanceContext {
+        instance_name: "vp".into(),
+        resource_dir: None,
+    })
+    .unwrap()
+}
+
+fn paper_removed() -> Vec<usize> {
+    let mut ids = vec![BODY_MY, BODY_J];
+    for i in 0..2 {
+        ids.extend([
+            axle(i, AXLE_MY),
+            axle(i, AXLE_C_SUSP),
+            axle(i, AXLE_B_SUSP),
+            tire(i, TIRE_C_TIRE),
+            tire(i, TIRE_B_TIRE),
+            tire(i, TIRE_B_BEARING),
+        ]);
+    }
+    ids
+}
+
+#[test]
+fn paper_reduced_set_through_the_trait_runs_with_six_states() {
+    let mut m = instance();
+    for k in paper_removed() {
+        REMOVED_SETTERS[k](&mut m, true);
+    }
+    m.exit_initialization(0.0).unwrap();
+    assert_eq!(m.sim.n_states(), 6);
+    let mut t = 0.0;
+    m.inputs.drive_torque = 12_000.0;
+    for _ in 0..5000 {
+        m.do_step(t, 1e-3).unwrap();
+        t += 1e-3;
+    }
+    let v = m.sim.out.p[vehicle_pitch::physics::V];
+    assert!(v > 5.0 && v.is_finite(), "{v}");
+    for k in paper_removed() {
+        assert_eq!(m.sim.meters[k].activity, 0.0, "{}", ELEMENTS[k].name);
+    }
+    assert!(m.sim.meters[BODY_MX].activity > 0.0);
+    // A communication step that is not a multiple of the internal one is an error, not a panic.
+    assert!(
+        m.do_step(t, 1.5e-3)
+            .unwrap_err()
+            .message()
+            .contains("integer multiple")
+    );
+}
+
+#[test]
+fn ill_posed_sets_are_rejected_at_exit_initialization_with_names() {
+    let mut m = instance();
+    for k in [BODY_MX, axle(0, AXLE_MX), axle(1, AXLE_MX)] {
+        REMOVED_SETTERS[k](&mut m, true);
+    }
+    let err = m.exit_initialization(0.0).unwrap_err();
+    let msg = err.message();
+    assert!(
+        msg.contains("VehiclePitch\\body\\Mx")
+            && msg.contains("VehiclePitch\\axle_rear\\Mx")
+            && msg.contains("longitudinal"),
+        "{msg}"
+    );
+
+    let mut m = instance();
+    for k in [
+        BODY_J,
+        axle(0, AXLE_MX),
+        axle(1, AXLE_MX),
+        tire(0, TIRE_JWHEEL),
+        tire(1, TIRE_JWHEEL),
+    ] {
+        REMOVED_SETTERS[k](&mut m, true);
+    }
+    let msg = m
+        .exit_initialization(0.0)
+        .unwrap_err()
+        .message()
+        .to_string();
+    assert!(
+        msg.contains("VehiclePitch\\body\\J") && msg.contains("pitch"),
+        "{msg}"
+    );
+
+    let mut m = instance();
+    for k in [axle(0, AXLE_MY), axle(0, AXLE_B_SUSP), tire(0, TIRE_B_TIRE)] {
+        REMOVED_SETTERS[k](&mut m, true);
+    }
+    let msg = m
+        .exit_initialization(0.0)
+        .unwrap_err()
+        .message()
+        .to_string();
+    assert!(
+        msg.contains("VehiclePitch\\axle_front\\My")
+            && msg.contains("VehiclePitch\\tire_front\\B_tire"),
+        "{msg}"
+    );
+
+    let mut m = instance();
+    m.params.m_body = -1.0;
+    assert!(
+        m.exit_initialization(0.0)
+            .unwrap_err()
+            .message()
+            .contains("m_body")
+    );
+    let mut m = instance();
+    m.integrator = 7;
+    assert!(
+        m.exit_initialization(0.0)
+            .unwrap_err()
+            .message()
+            .contains("integrator")
+    );
+}
+
+#[test]
+fn declared_variables_units_and_energy_annotation() {
+    let md = fmu_export::describe::<VehiclePitch>();
+    let vars = &md.model_variables.variables;
+    let mut names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
+    for e in ELEMENTS {
+        for n in [e.power_var(), e.activity_var(), e.removed_var()] {
+            assert!(names.contains(&n.as_str()), "{n} not declared");
+        }
+        let removed = vars.iter().find(|v| v.name == e.removed_var()).unwrap();
+        assert!(
+            matches!(removed.kind, VariableKind::Boolean(_)),
+            "{}",
+            e.removed_var()
+        );
+    }
+    for n in [
+        "drive_torque",
+        "brake",
+        "slope",
+        "wheel_speed",
+        "speed",
+        "acceleration",
+        "pitch",
+        "position",
+        "normal_load_front",
+        "normal_load_rear",
+        "n_states",
+        "power_residual",
+        "integrator",
+        "internal_step",
+        "front_wheel_speed",
+    ] {
+        assert!(names.contains(&n), "{n}");
+    }
+    for v in vars {
+        if let VariableKind::Real(r) = &v.kind
+            && let Some(u) = &r.attributes.unit
+        {
+            assert!(UNITS.contains(&u.as_str()), "{}: unit {u}", v.name);
+        }
+    }
+    let count = names.len();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), count, "duplicate variable names");
+    let energy = VehiclePitch::energy().unwrap();
+    assert_eq!(energy.elements.len(), 26);
+    assert_eq!(energy.ports.len(), 1);
+    assert_eq!(energy.ports[0].effort, "drive_torque");
+    assert_eq!(energy.ports[0].flow, "wheel_speed");
+    assert_eq!(energy.states_variable.as_deref(), Some("n_states"));
+}
+
+#[test]
+fn serialized_state_continues_bit_identically() {
+    let mut a = instance();
+    a.integrator = 1;
+    a.exit_initialization(0.0).unwrap();
+    a.inputs.drive_torque = 15_000.0;
+    let mut t = 0.0;
+    for _ in 0..3000 {
+        a.do_step(t, 1e-3).unwrap();
+        t += 1e-3;
+    }
+    let bytes = postcard::to_allocvec(&a).unwrap();
+    let mut b: VehiclePitch = postcard::from_bytes(&bytes).unwrap();
+    a.inputs.brake = 0.4;
+    b.inputs.brake = 0.4;
+    a.inputs.drive_torque = 0.0;
+    b.inputs.drive_torque = 0.0;
+    for _ in 0..2000 {
+        a.do_step(t, 1e-3).unwrap();
+        b.do_step(t, 1e-3).unwrap();
+        t += 1e-3;
+    }
+    assert_eq!(a.sim, b.sim);
+}
