@@ -6,9 +6,17 @@
 //! with the full one.
 #![forbid(unsafe_code)]
 
+pub mod compare;
+pub mod pipeline;
 pub mod ranking;
+pub mod reduce;
 pub mod regenerate;
+pub mod report;
 pub mod sampled;
+pub mod target;
 
+pub use pipeline::{ReduceError, RunSettings, Scenario, Window};
 pub use ranking::{ElementActivity, RankedElement, Ranking, Threshold};
+pub use reduce::{ActivityReport, ReduceOptions, ReduceReport, activity, reduce, write_activity};
 pub use regenerate::{RegenerateError, regenerate_fmu};
+pub use target::Target;

@@ -188,9 +188,11 @@ mod tests {
         let names: Vec<_> = r.elements.iter().map(|e| e.element.as_str()).collect();
         assert_eq!(names, ["a", "z", "zero"]);
         assert_eq!(r.elements[2].activity_index, 0.0);
-        // 100 % keeps zero-activity elements too; 99.99 % drops them.
-        assert_eq!(r.kept_count(Threshold::new(100.0).unwrap()), 3);
+        // The element reaching 100 % is the last kept: even at 100 %, elements with no
+        // activity at all are eliminated.
+        assert_eq!(r.kept_count(Threshold::new(100.0).unwrap()), 2);
         assert_eq!(r.kept_count(Threshold::new(99.99).unwrap()), 2);
+        assert_eq!(r.kept_count(Threshold::new(50.0).unwrap()), 1);
     }
 
     #[test]

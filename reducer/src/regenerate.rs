@@ -129,6 +129,31 @@ fn read_archive(path: &Path) -> Result<BTreeMap<String, Vec<u8>>, RegenerateErro
     Ok(entries)
 }
 
+/// Reads only the model description of an FMU archive (or extracted folder).
+pub fn read_description(path: &Path) -> Result<ModelDescription, RegenerateError> {
+    let io = |detail: String| RegenerateError::Io {
+        path: path.into(),
+        detail,
+    };
+    let xml = if path.is_dir() {
+        std::fs::read_to_string(path.join("modelDescription.xml"))
+            .map_err(|e| io(format!("modelDescription.xml: {e}")))?
+    } else {
+        let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+        let mut zip =
+            zip::ZipArchive::new(file).map_err(|e| io(format!("not an FMU (zip): {e}")))?;
+        let mut entry = zip
+            .by_name("modelDescription.xml")
+            .map_err(|_| io("no modelDescription.xml".into()))?;
+        let mut text = String::new();
+        entry
+            .read_to_string(&mut text)
+            .map_err(|e| io(format!("modelDescription.xml: {e}")))?;
+        text
+    };
+    ModelDescription::from_xml(&xml).map_err(|e| io(format!("modelDescription.xml:{e}")))
+}
+
 /// What [`regenerate_fmu`] wrote.
 #[derive(Debug, Clone)]
 pub struct Regenerated {

@@ -34,6 +34,7 @@ fn models() -> Vec<ModelCrate> {
     vec![
         model!("dahlquist", dahlquist),
         model!("rotor", rotor),
+        model!("two-mass", two_mass),
         model!("engine", engine),
         model!("driver", driver),
     ]

@@ -1,0 +1,317 @@
+//! Report files: the ranking as CSV/JSON, the activity figure (sorted activity-index
+//! bars with the cumulative curve, as in the paper), full-vs-reduced overlays, and
+//! `report.md`. Displayed units (mph, rpm) appear only here; everything upstream is SI.
+
+use std::path::{Path, PathBuf};
+
+use orchestrator::RunResult;
+use plotters::prelude::*;
+
+use crate::pipeline::ReduceError;
+use crate::ranking::Ranking;
+
+/// Writes a file through a temporary sibling and a rename: never half-written.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ReduceError> {
+    let io = |e: std::io::Error| ReduceError::Io {
+        path: path.into(),
+        detail: e.to_string(),
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    std::io::Write::write_all(&mut tmp, bytes).map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+/// A display unit for an SI unit: (name, factor) with display = factor * SI.
+pub fn display_unit(si: &str) -> (&str, f64) {
+    match si {
+        "m/s" => ("mph", 1.0 / 0.44704),
+        "rad/s" => ("rpm", 60.0 / std::f64::consts::TAU),
+        "kg" => ("kg", 1.0),
+        other => (other, 1.0),
+    }
+}
+
+/// The ranking as CSV.
+pub fn ranking_csv(r: &Ranking) -> String {
+    let mut s = String::from(
+        "rank,element,unit,kind,domain,activity_J,activity_index_pct,cumulative_pct,sampled,removable\n",
+    );
+    for e in &r.elements {
+        s.push_str(&format!(
+            "{},\"{}\",{},{},{},{:e},{},{},{},{}\n",
+            e.rank,
+            e.element,
+            e.unit,
+            e.kind,
+            e.domain,
+            e.activity_j,
+            e.activity_index,
+            e.cumulative,
+            e.sampled,
+            e.removable
+        ));
+    }
+    s
+}
+
+fn plot_err(path: &Path, e: impl std::fmt::Display) -> ReduceError {
+    ReduceError::Io {
+        path: path.into(),
+        detail: format!("drawing the figure: {e}"),
+    }
+}
+
+/// Sorted activity-index bars (log scale) with the cumulative curve and the threshold.
+pub fn activity_figure(
+    r: &Ranking,
+    threshold: Option<f64>,
+    path: &Path,
+) -> Result<(), ReduceError> {
+    let n = r.elements.len().max(1);
+    let root = BitMapBackend::new(path, (1400, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let min_index = r
+        .elements
+        .iter()
+        .map(|e| e.activity_index)
+        .filter(|v| *v > 0.0)
+        .fold(100.0f64, f64::min)
+        .max(1e-9);
+    let lo = 10f64.powf(min_index.log10().floor());
+    let (upper, lower) = root.split_vertically(480);
+    let mut chart = ChartBuilder::on(&upper)
+        .caption(
+            "Activity index by element (most active first)",
+            ("sans-serif", 22),
+        )
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(70)
+        .right_y_label_area_size(60)
+        .build_cartesian_2d(0.0..n as f64, (lo..100.0).log_scale())
+        .map_err(|e| plot_err(path, e))?
+        .set_secondary_coord(0.0..n as f64, 0.0..100.0);
+    chart
+        .configure_mesh()
+        .y_desc("activity index (%)")
+        .x_desc("rank")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_secondary_axes()
+        .y_desc("cumulative (%)")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .draw_series(r.elements.iter().enumerate().map(|(i, e)| {
+            let color = if e.removable {
+                BLUE.mix(0.7)
+            } else {
+                RGBColor(120, 120, 120).mix(0.7)
+            };
+            Rectangle::new(
+                [
+                    (i as f64 + 0.1, lo),
+                    (i as f64 + 0.9, e.activity_index.max(lo)),
+                ],
+                color.filled(),
+            )
+        }))
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .draw_secondary_series(LineSeries::new(
+            r.elements
+                .iter()
+                .enumerate()
+                .map(|(i, e)| (i as f64 + 0.5, e.cumulative)),
+            RED.stroke_width(2),
+        ))
+        .map_err(|e| plot_err(path, e))?;
+    if let Some(t) = threshold {
+        chart
+            .draw_secondary_series(LineSeries::new(
+                [(0.0, t), (n as f64, t)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    // Element names, rotated, under the chart.
+    let step = 1300.0 / n as f64;
+    for (i, e) in r.elements.iter().enumerate() {
+        let style = ("sans-serif", 11)
+            .into_font()
+            .transform(FontTransform::Rotate90)
+            .color(&BLACK);
+        lower
+            .draw_text(
+                &e.element,
+                &style,
+                (80 + (i as f64 * step * (1400.0 - 150.0) / 1300.0) as i32, 5),
+            )
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+/// One panel per output: full (black) and reduced (red) versus time, in display units.
+pub fn overlay_figure(
+    names: &[String],
+    full: &RunResult,
+    reduced: &RunResult,
+    title: &str,
+    path: &Path,
+) -> Result<(), ReduceError> {
+    let rows = names.len().div_ceil(2).max(1);
+    let root = BitMapBackend::new(path, (1400, 380 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| plot_err(path, e))?;
+    let panels = root.split_evenly((rows, 2));
+    for (name, panel) in names.iter().zip(panels.iter()) {
+        let (Some(a), Some(b)) = (full.series(name), reduced.series(name)) else {
+            continue;
+        };
+        let unit = full
+            .names
+            .iter()
+            .position(|n| n == name)
+            .and_then(|i| full.units.get(i))
+            .cloned()
+            .unwrap_or_default();
+        let (shown, factor) = display_unit(&unit);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in a
+            .iter()
+            .chain(b.iter())
+            .map(|v| v * factor)
+            .filter(|v| v.is_finite())
+        {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        if !(hi > lo) {
+            hi = lo + 1.0;
+        }
+        let pad = 0.05 * (hi - lo);
+        let t1 = full.time.last().copied().unwrap_or(1.0).max(1e-9);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("{name} ({shown})"), ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t1, (lo - pad)..(hi + pad))
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series(LineSeries::new(
+                full.time.iter().zip(a).map(|(t, v)| (*t, v * factor)),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label("full")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+        chart
+            .draw_series(LineSeries::new(
+                reduced.time.iter().zip(b).map(|(t, v)| (*t, v * factor)),
+                RED.stroke_width(1),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label("reduced")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+/// Time series of chosen variables of one run, one panel each.
+pub fn series_figure(
+    names: &[String],
+    result: &RunResult,
+    title: &str,
+    path: &Path,
+) -> Result<(), ReduceError> {
+    overlay_like_single(names, result, title, path)
+}
+
+fn overlay_like_single(
+    names: &[String],
+    result: &RunResult,
+    title: &str,
+    path: &Path,
+) -> Result<(), ReduceError> {
+    let rows = names.len().max(1);
+    let root = BitMapBackend::new(path, (1200, 300 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| plot_err(path, e))?;
+    for (name, panel) in names.iter().zip(root.split_evenly((rows, 1)).iter()) {
+        let Some(a) = result.series(name) else {
+            continue;
+        };
+        let unit = result
+            .names
+            .iter()
+            .position(|n| n == name)
+            .and_then(|i| result.units.get(i))
+            .cloned()
+            .unwrap_or_default();
+        let (shown, factor) = display_unit(&unit);
+        let (mut lo, mut hi) = a
+            .iter()
+            .map(|v| v * factor)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+        if !(hi > lo) {
+            lo -= 0.5;
+            hi += 0.5;
+        }
+        let t1 = result.time.last().copied().unwrap_or(1.0).max(1e-9);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("{name} ({shown})"), ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t1, lo..hi)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series(LineSeries::new(
+                result.time.iter().zip(a).map(|(t, v)| (*t, v * factor)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+/// Paths of the files a report writes, relative to its folder.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ReportFiles {
+    /// Written files.
+    pub files: Vec<PathBuf>,
+}
