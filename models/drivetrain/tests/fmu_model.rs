@@ -99,3 +99,106 @@ fn ill_posed_removal_is_an_error_at_exit_initialization() {
             .contains("integrator")
     );
 }
+
+/// The unit strings the project allows (helper-common.md).
+const UNITS: &[&str] = &[
+    "",
+    "s",
+    "m",
+    "m/s",
+    "m/s2",
+    "rad",
+    "rad/s",
+    "rad/s2",
+    "N",
+    "N.m",
+    "N/m",
+    "N.s/m",
+    "N.m/rad",
+    "N.m.s/rad",
+    "kg",
+    "kg/s",
+    "kg.m2",
+    "W",
+    "J",
+    "Pa",
+    "m2",
+    "kg/m3",
+    "1/s",
+];
+
+#[test]
+fn model_description_declares_every_element_variable_with_allowed_units() {
+    let md = fmu_export::describe::<Drivetrain>();
+    assert_eq!(
+        md.co_simulation
+            .as_ref()
+            .map(|c| c.model_identifier.as_str()),
+        Some("Drivetrain")
+    );
+    let vars = &md.model_variables.variables;
+    let names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
+    for required in [
+        "engine_speed",
+        "wheel_speed",
+        "throttle",
+        "pump_torque",
+        "drive_torque",
+        "gear",
+        "shifting",
+        "turbine_speed",
+        "output_speed",
+        "n_states",
+        "power_residual",
+        "integrator",
+        "internal_step",
+    ] {
+        assert!(names.contains(&required), "{required} missing");
+    }
+    for e in ELEMENTS.iter() {
+        for n in [e.power_var(), e.activity_var(), e.removed_var()] {
+            assert!(names.contains(&n.as_str()), "{n} missing");
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for n in &names {
+        assert!(seen.insert(*n), "duplicate variable {n}");
+    }
+    let xml = format!("{md:?}");
+    for v in vars {
+        let dbg = format!("{v:?}");
+        if let Some(i) = dbg.find("unit: Some(\"") {
+            let rest = &dbg[i + 12..];
+            let unit = &rest[..rest.find('"').unwrap()];
+            assert!(UNITS.contains(&unit), "{}: unit {unit} not allowed", v.name);
+        }
+    }
+    assert!(
+        md.energy().is_some_and(|e| e.elements.len() == N_ELEMENTS),
+        "{}",
+        xml.len()
+    );
+}
+
+/// Packages the cdylib built with `--features export` next to this test binary into
+/// `<target>/fmus/Drivetrain.fmu` (for `fmpy validate`/`simulate`).
+#[test]
+#[ignore]
+fn package_fmu_from_the_built_library() {
+    let exe = std::env::current_exe().unwrap();
+    let profile_dir = exe.parent().unwrap().parent().unwrap();
+    let library = profile_dir.join("libdrivetrain.so");
+    assert!(
+        library.exists(),
+        "build first: cargo build -p drivetrain --features export ({})",
+        library.display()
+    );
+    let out = profile_dir
+        .parent()
+        .unwrap()
+        .join("fmus")
+        .join("Drivetrain.fmu");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    fmu_export::package::package::<Drivetrain>(&library, &out).unwrap();
+    println!("{}", out.display());
+}
