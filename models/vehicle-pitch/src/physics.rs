@@ -169,6 +169,8 @@ pub struct Config {
     pos_slot: [Option<usize>; NP],
     vel_slot: [Option<usize>; NP],
     slip_slot: [Option<usize>; 2],
+    /// Whether `n` is the identity (nothing rigidised): the maps are skipped.
+    n_identity: bool,
     /// Number of continuous states.
     pub n_states: usize,
 }
@@ -525,13 +527,27 @@ impl Config {
             pos_slot,
             vel_slot,
             slip_slot,
+            n_identity: (0..NP).all(|i| (0..NP).all(|j| n[i][j] == if i == j { 1.0 } else { 0.0 })),
             n_states: next,
         })
     }
 
-    /// The physical velocities from the kept ones (for tests of the kinematics).
+    /// The physical velocities (or vertical positions) from the kept ones.
     pub fn physical(&self, w: &[f64; NP]) -> [f64; NP] {
-        mat_vec(&self.n, w)
+        if self.n_identity {
+            *w
+        } else {
+            mat_vec(&self.n, w)
+        }
+    }
+
+    /// Generalized forces on the kept coordinates from physical ones (`Nᵀ Q`).
+    fn reduced(&self, q: &[f64; NP]) -> [f64; NP] {
+        if self.n_identity {
+            *q
+        } else {
+            mat_t_vec(&self.n, q)
+        }
     }
 }
 
@@ -783,10 +799,7 @@ impl Sim {
         let r = par.r_wheel;
         let n = der.n_tyres[i];
         let spin = omega - pitch_rate;
-        let sech2 = |x: f64| {
-            let c = x.cosh();
-            if c.is_finite() { 1.0 / (c * c) } else { 0.0 }
-        };
+        // d tanh(x)/dx = 1 − tanh²(x): no second transcendental call.
         let x = omega / par.omega_eps;
         let (mut t_brake, mut dt_brake) = (0.0, 0.0);
         let b = inp.brake;
@@ -795,20 +808,22 @@ impl Sim {
             // with the command so that the slope at zero speed is T_max / ω_ε for any
             // command (the stability limit of the explicit step does not change, and a
             // light brake holds as firmly as a full one).
-            let xb = omega / (b * par.omega_eps);
-            t_brake = b * der.t_brake_max[i] * xb.tanh() + b * n * par.c_brake_visc * omega;
-            dt_brake = der.t_brake_max[i] * sech2(xb) / par.omega_eps + b * n * par.c_brake_visc;
+            let th = (omega / (b * par.omega_eps)).tanh();
+            t_brake = b * der.t_brake_max[i] * th + b * n * par.c_brake_visc * omega;
+            dt_brake =
+                der.t_brake_max[i] * (1.0 - th * th) / par.omega_eps + b * n * par.c_brake_visc;
         }
         let (mut t_bearing, mut dt_bearing) = (0.0, 0.0);
         if !self.removed(tire(i, TIRE_B_BEARING)) {
-            t_bearing = n * (par.t_bearing * x.tanh() + par.c_bearing * omega);
-            dt_bearing = n * (par.t_bearing * sech2(x) / par.omega_eps + par.c_bearing);
+            let th = x.tanh();
+            t_bearing = n * (par.t_bearing * th + par.c_bearing * omega);
+            dt_bearing = n * (par.t_bearing * (1.0 - th * th) / par.omega_eps + par.c_bearing);
         }
         let (mut m_rolling, mut dm_rolling) = (0.0, 0.0);
         if !self.removed(tire(i, TIRE_B_ROLLING)) {
-            let xr = r * spin / par.v_eps_rolling;
-            m_rolling = r * par.crr * fz * xr.tanh();
-            dm_rolling = r * par.crr * fz * sech2(xr) * r / par.v_eps_rolling;
+            let th = (r * spin / par.v_eps_rolling).tanh();
+            m_rolling = r * par.crr * fz * th;
+            dm_rolling = r * par.crr * fz * (1.0 - th * th) * r / par.v_eps_rolling;
         }
         let (mut fx, mut u_dot, mut dfx) = (0.0, 0.0, 0.0);
         if !self.cfg.no_slip[i] {
@@ -819,8 +834,7 @@ impl Sim {
             // the truck back by ~σ/2 after it stopped).
             let kappa = u;
             let relax = r * spin - v_axle - v_axle.abs() * kappa;
-            let f1 = tyre::longitudinal_force(&par.pacejka, kappa, fz / n);
-            let stiffness = tyre::slip_stiffness(&par.pacejka, fz / n);
+            let (f1, stiffness) = tyre::force_and_stiffness(&par.pacejka, kappa, fz / n);
             let secant = if kappa.abs() < 1e-9 || stiffness <= 0.0 {
                 1.0
             } else {
@@ -912,7 +926,7 @@ impl Sim {
                 qk[j] = s[k];
             }
         }
-        let q = mat_vec(&cfg.n, &qk);
+        let q = cfg.physical(&qk);
         let mut w = [0.0; NP];
         for j in 0..NP {
             if let Some(k) = cfg.vel_slot[j] {
@@ -927,25 +941,32 @@ impl Sim {
         }
         let qg = self.gravity(inp.slope);
         if cfg.any_massless_vertical {
-            let p0 = mat_vec(&cfg.n, &w);
+            let p0 = cfg.physical(&w);
             let vert0 = self.vertical(&q, &p0);
             let mut total = [0.0; NP];
             for j in 0..NP {
                 total[j] = vert0.q[j] + qg[j];
             }
-            let wb = mat_vec(&cfg.cbb_inv, &mat_t_vec(&cfg.n, &total));
+            let wb = mat_vec(&cfg.cbb_inv, &cfg.reduced(&total));
             for j in [Y, ZF, ZR] {
                 if cfg.kept[j] && !cfg.massive[j] {
                     w[j] = wb[j];
                 }
             }
         }
-        let mut p = mat_vec(&cfg.n, &w);
+        let mut p = cfg.physical(&w);
         let vert = self.vertical(&q, &p);
         let mut fz = vert.fz;
         for i in 0..2 {
             if cfg.rigid_tire[i] {
-                fz[i] = der.f_tire0[i];
+                // Warm start from the last output evaluation (part of the state, so a
+                // clone continues identically), else from the static load.
+                let last = self.out.normal_load[i];
+                fz[i] = if last > 0.0 && last.is_finite() {
+                    last
+                } else {
+                    der.f_tire0[i]
+                };
             }
         }
         let any_rigid = cfg.rigid_tire[0] || cfg.rigid_tire[1];
@@ -981,10 +1002,10 @@ impl Sim {
                 qtot[W[i]] += wh.net_torque;
                 wheels[i] = Some(wh);
             }
-            wdot = mat_vec(&cfg.minv, &mat_t_vec(&cfg.n, &qtot));
+            wdot = mat_vec(&cfg.minv, &cfg.reduced(&qtot));
             let need_lambda = any_rigid || cfg.no_slip[0] || cfg.no_slip[1];
             if need_lambda {
-                let pdot = mat_vec(&cfg.n, &wdot);
+                let pdot = cfg.physical(&wdot);
                 let mp = mat_vec(&cfg.m_full, &pdot);
                 let mut res = [0.0; NP];
                 for j in 0..NP {
@@ -1006,11 +1027,11 @@ impl Sim {
                     fz[i] = new;
                 }
             }
-            if change <= 1e-9 * (der.f_tire0[0] + der.f_tire0[1]) {
+            if change <= 1e-6 * (der.f_tire0[0] + der.f_tire0[1]) {
                 break;
             }
         }
-        let pdot = mat_vec(&cfg.n, &wdot);
+        let pdot = cfg.physical(&wdot);
         let mut ev = Eval {
             p,
             q,
@@ -1074,8 +1095,8 @@ impl Sim {
             }
         }
         // Kept inertias never touch massless coordinates, so w of those may stay 0.
-        let q = mat_vec(&cfg.n, &qk);
-        let p = mat_vec(&cfg.n, &w);
+        let q = cfg.physical(&qk);
+        let p = cfg.physical(&w);
         self.energies_at(&q, &p)
     }
 

@@ -6,8 +6,19 @@ use crate::params::Pacejka;
 /// `kappa` (-) and normal load `fz` (N). Zero for `fz <= 0`; finite for any finite
 /// input. The slip stiffness is evaluated per unit load, so nothing divides by `fz`.
 pub fn longitudinal_force(p: &Pacejka, kappa: f64, fz: f64) -> f64 {
+    force_and_stiffness(p, kappa, fz).0
+}
+
+/// Slip stiffness K_x = dF_x/dκ at κ = 0 (N per unit slip) of one tyre at load `fz`.
+pub fn slip_stiffness(p: &Pacejka, fz: f64) -> f64 {
+    force_and_stiffness(p, 0.0, fz).1
+}
+
+/// Longitudinal force (N) at slip `kappa` and the slip stiffness at zero slip (N), in
+/// one evaluation of the load dependence.
+pub fn force_and_stiffness(p: &Pacejka, kappa: f64, fz: f64) -> (f64, f64) {
     if fz <= 0.0 || !kappa.is_finite() {
-        return 0.0;
+        return (0.0, 0.0);
     }
     let fz0 = p.fz0 * p.lfzo;
     // The coefficients are fitted for dfz in about [-0.5, 1]; clamp so that a wild
@@ -17,22 +28,18 @@ pub fn longitudinal_force(p: &Pacejka, kappa: f64, fz: f64) -> f64 {
     let c = p.pcx1;
     let d = mu * fz;
     let kx_per_fz = ((p.pkx1 + p.pkx2 * dfz) * (p.pkx3 * dfz).exp()).max(0.1);
+    if kappa == 0.0 {
+        return (0.0, kx_per_fz * fz);
+    }
     let b = kx_per_fz / (c * mu);
     // sgn(kappa) of the PEX4 asymmetry, smoothed (PEX4 is ~3e-6 anyway).
     let e = ((p.pex1 + p.pex2 * dfz + p.pex3 * dfz * dfz) * (1.0 - p.pex4 * (kappa / 0.01).tanh()))
         .min(1.0);
     let bk = b * kappa;
-    d * (c * (bk - e * (bk - bk.atan())).atan()).sin()
-}
-
-/// Slip stiffness K_x = dF_x/dκ at κ = 0 (N per unit slip) of one tyre at load `fz`.
-pub fn slip_stiffness(p: &Pacejka, fz: f64) -> f64 {
-    if fz <= 0.0 {
-        return 0.0;
-    }
-    let fz0 = p.fz0 * p.lfzo;
-    let dfz = ((fz - fz0) / fz0).clamp(-1.0, 1.5);
-    fz * ((p.pkx1 + p.pkx2 * dfz) * (p.pkx3 * dfz).exp()).max(0.1)
+    (
+        d * (c * (bk - e * (bk - bk.atan())).atan()).sin(),
+        kx_per_fz * fz,
+    )
 }
 
 #[cfg(test)]
