@@ -489,3 +489,107 @@ fn stable_internal_steps() {
         }
     }
 }
+
+#[test]
+fn creep_under_brake_with_idle_drive_torque_is_bounded_by_the_regularisation() {
+    // Idle creep torque of the torque converter at the wheels (~2.3 kN.m) against a full
+    // brake: the regularised Coulomb brake yields a creep of ω = T / (Σ T_max / ω_ε).
+    let p = Params::default();
+    let torque = 2300.0;
+    let mut s = sim(RemovalSet::NONE, Integrator::Euler, H, 0.0);
+    run(&mut s, 5.0, H, |_| Inputs {
+        drive_torque: torque,
+        brake: 1.0,
+        slope: 0.0,
+    })
+    .unwrap();
+    let creep = s.out.p[V];
+    let expected = p.r_wheel * torque * p.omega_eps / (p.t_brake_max_front + p.t_brake_max_rear);
+    println!(
+        "creep under full brake with {torque} N.m drive: {:.2} mm/s (regularisation estimate {:.2} mm/s)",
+        1e3 * creep,
+        1e3 * expected
+    );
+    assert!(
+        (creep / expected - 1.0).abs() < 0.1,
+        "{creep} vs {expected}"
+    );
+}
+
+/// Eigenvalues of the finite-difference Jacobian of the equations at a state, and the
+/// explicit-Euler stability limit min over λ of −2 Re λ / |λ|².
+fn modes(s: &Sim, inp: &Inputs) -> (Vec<(f64, f64)>, f64) {
+    let n = s.n_states();
+    let f0 = s.evaluate(&s.s, inp).ds;
+    let mut jac = nalgebra::DMatrix::zeros(n, n);
+    for j in 0..n {
+        let mut x = s.s;
+        let dx = 1e-7 * (1.0 + x[j].abs());
+        x[j] += dx;
+        let f1 = s.evaluate(&x, inp).ds;
+        for i in 0..n {
+            jac[(i, j)] = (f1[i] - f0[i]) / dx;
+        }
+    }
+    let mut ev: Vec<(f64, f64)> = jac
+        .complex_eigenvalues()
+        .iter()
+        .map(|c| (c.re, c.im))
+        .collect();
+    ev.sort_by(|a, b| a.0.hypot(a.1).total_cmp(&b.0.hypot(b.1)));
+    let h = ev
+        .iter()
+        .filter(|(re, im)| re.hypot(*im) > 1e-6)
+        .map(|(re, im)| -2.0 * re / (re * re + im * im))
+        .fold(f64::INFINITY, f64::min);
+    (ev, h)
+}
+
+#[test]
+fn linearised_modes_and_the_euler_limit() {
+    for (label, v0, inp) in [
+        ("20 m/s coasting", 20.0, Inputs::default()),
+        (
+            "20 m/s braking 0.3",
+            20.0,
+            Inputs {
+                brake: 0.3,
+                ..Inputs::default()
+            },
+        ),
+        (
+            "standstill, full brake",
+            0.0,
+            Inputs {
+                brake: 1.0,
+                ..Inputs::default()
+            },
+        ),
+    ] {
+        for removed in [RemovalSet::NONE, paper_reduced_set()] {
+            let mut s = sim(removed, Integrator::Euler, H, v0);
+            if v0 > 0.0 {
+                run(&mut s, 0.5, H, |_| inp).unwrap();
+            }
+            let (ev, h) = modes(&s, &inp);
+            let text: Vec<String> = ev
+                .iter()
+                .filter(|(_, im)| *im >= 0.0)
+                .map(|(re, im)| format!("{re:.1}{:+.1}i", im))
+                .collect();
+            println!(
+                "{label}, {} states: Euler limit {h:.2e} s; eigenvalues {}",
+                s.n_states(),
+                text.join(" ")
+            );
+            assert!(
+                ev.iter().all(|(re, _)| *re < 1e-6),
+                "unstable mode at {label}: {ev:?}"
+            );
+            assert!(
+                h > 1e-3,
+                "{label}: the default step is beyond the Euler limit {h}"
+            );
+        }
+    }
+}
