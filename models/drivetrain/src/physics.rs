@@ -220,10 +220,17 @@ pub struct Layout {
     k: [f64; N_LINKS],
     c: [f64; N_LINKS],
     spring_slot: [usize; N_LINKS],
-    /// Number of continuous states.
+    /// Number of integrated states (twists of kept compliances + speeds of inertial
+    /// groups); `n_states - n_constraints` are independent.
     pub n_states: usize,
     n_massless: usize,
     massless_group: [usize; MAX_MASSLESS],
+    /// Massless group m joins two undamped springs in series: its speed follows from
+    /// the time derivative of the torque balance (the two twists stay integrated but are
+    /// tied by one linear constraint, which RK/Euler steps preserve).
+    series: [bool; MAX_MASSLESS],
+    /// Number of such constraints (states that are not independent).
+    pub n_constraints: usize,
 }
 
 impl Layout {
@@ -338,6 +345,8 @@ impl Layout {
         }
         let mut n_massless = 0;
         let mut massless_group = [0; MAX_MASSLESS];
+        let mut series = [false; MAX_MASSLESS];
+        let mut n_constraints = 0;
         for gi in 0..n_groups {
             let g = groups[gi];
             let kept = inertias_in(&g);
@@ -388,26 +397,45 @@ impl Layout {
                                 && !rm(idx::D_CHURNING)
                                 && p.diff_churning_c1 > 0.0)
                     });
+                    let mut is_series = false;
                     if !(left_holds || right_holds || churn_holds) {
-                        let nodes: Vec<&str> = (g.first..=g.last)
-                            .filter_map(|n| NODE_INERTIA[n])
-                            .map(name)
+                        // Two undamped springs in series. Their torques are tied by the
+                        // ratio of the path; a lossy transformer on the path would make
+                        // the tie depend on the (undetermined) node speed.
+                        let lossy: Vec<&str> = (left..g.last)
+                            .filter_map(|l| match l {
+                                GEAR_LINK if !rm(idx::GEAR) => Some(name(idx::GEAR)),
+                                DIFF_LINK if !rm(idx::DIFFERENTIAL) => {
+                                    Some(name(idx::DIFFERENTIAL))
+                                }
+                                _ => None,
+                            })
                             .collect();
-                        let lc = LINK_SPRING[left].unwrap();
-                        let rc = LINK_SPRING[right].unwrap();
-                        return Err(format!(
-                            "unsupported removal set: the massless node of removed {} sits between the undamped \
-                             compliances {} and {} (dampers {} and {} removed), so its speed is undetermined; keep \
-                             {} or {}, or keep the inertia, or remove one of the two compliances too",
-                            nodes.join(", "),
-                            name(lc.0),
-                            name(rc.0),
-                            name(lc.1),
-                            name(rc.1),
-                            name(lc.1),
-                            name(rc.1)
-                        ));
+                        if !lossy.is_empty() {
+                            let nodes: Vec<&str> = (g.first..=g.last)
+                                .filter_map(|n| NODE_INERTIA[n])
+                                .map(name)
+                                .collect();
+                            let lc = LINK_SPRING[left].unwrap();
+                            let rc = LINK_SPRING[right].unwrap();
+                            return Err(format!(
+                                "unsupported removal set: the massless node of removed {} joins the undamped \
+                                 compliances {} and {} in series through the lossy {}, whose loss direction would \
+                                 depend on the undetermined node speed; keep {} or {}, or keep the inertia, or \
+                                 remove {} too (ideal ratio)",
+                                nodes.join(", "),
+                                name(lc.0),
+                                name(rc.0),
+                                lossy.join(" and "),
+                                name(lc.1),
+                                name(rc.1),
+                                lossy.join(" and ")
+                            ));
+                        }
+                        is_series = true;
                     }
+                    series[n_massless] = is_series;
+                    n_constraints += usize::from(is_series);
                     groups[gi].slot = n_massless;
                     massless_group[n_massless] = gi;
                     n_massless += 1;
@@ -429,6 +457,8 @@ impl Layout {
             n_states,
             n_massless,
             massless_group,
+            series,
+            n_constraints,
         })
     }
 
@@ -607,6 +637,7 @@ pub struct Eval {
 #[derive(Debug, Clone, Copy)]
 struct Frame {
     r: [f64; N_LINKS],
+    r_dot: [f64; N_LINKS],
     f: [f64; N_LINKS],
     rho: [f64; N_NODES],
     rho_dot: [f64; N_NODES],
@@ -728,7 +759,9 @@ impl Sim {
 
     /// Number of continuous states of the current configuration.
     pub fn n_states(&self) -> usize {
-        self.layout.as_ref().map_or(0, |l| l.n_states)
+        self.layout
+            .as_ref()
+            .map_or(0, |l| l.n_states - l.n_constraints)
     }
 
     /// Builds the configuration for the removal set, sets the initial state (twists 0,
@@ -828,6 +861,7 @@ impl Sim {
         }
         Frame {
             r,
+            r_dot,
             f,
             rho,
             rho_dot,
@@ -979,6 +1013,18 @@ impl Sim {
         let mut res = [0.0; MAX_MASSLESS];
         for m in 0..layout.n_massless {
             let g = &layout.groups[layout.massless_group[m]];
+            if layout.series[m] {
+                // d/dt (k_R·θ_R − Q·k_L·θ_L) = 0 with Q the ratio of the path, solved
+                // for the node speed (normalised to a speed residual).
+                let (l, r) = (g.first - 1, g.last);
+                let q = fr.r[l] * fr.rho[g.first];
+                let q_dot = fr.r_dot[l] * fr.rho[g.first] + fr.r[l] * fr.rho_dot[g.first];
+                let (kl, kr) = (layout.k[l], layout.k[r]);
+                let theta_l = x[layout.spring_slot[l]];
+                let num = kr * fr.r[r] * omega[r + 1] + q * kl * omega[l] + q_dot * kl * theta_l;
+                res[m] = num / (kr + q * q * kl) - w[layout.massless_group[m]];
+                continue;
+            }
             let tl = self.left_torque(fr, &lt, &omega, g);
             let demand = self.right_demand(&lt, g);
             res[m] = self

@@ -131,13 +131,48 @@ fn removed_fluid_coupling_needs_the_turbine_inertia_removed_and_a_compliance_kep
 }
 
 #[test]
-fn undamped_massless_node_between_springs_is_rejected_with_what_to_keep() {
-    let mut s = sim(&[idx::P_I2, idx::P_B1, idx::P_B2], Integrator::Rk4, 2e-4);
+fn undamped_springs_around_a_massless_node_combine_in_series() {
+    // Propshaft centre node massless, both segment dampers removed: C1 and C2 in series.
+    let removed = [idx::P_I2, idx::P_B1, idx::P_B2];
+    let s = initialized(&removed).unwrap();
+    assert_eq!(
+        s.n_states(),
+        12,
+        "one inertia and one independent twist fewer"
+    );
+    let run = wot_run(s, 2600.0, 6.0).unwrap();
+    let s = run.final_sim.unwrap();
+    let (k1, k2) = (s.params.k_prop_1, s.params.k_prop_2);
+    // The two twists (states 3 and 4: links P.C1, P.C2) carry the same torque.
+    let (t1, t2) = (k1 * s.state()[3], k2 * s.state()[4]);
+    assert!((t1 - t2).abs() < 1e-6 * t1.abs().max(1.0), "{t1} vs {t2}");
+    let balance = s.energy_in - s.energy_out - s.energy_dissipated - s.out.stored_energy;
+    assert!(balance.abs() < 0.005 * s.total_activity(), "{balance}");
+    assert_eq!(s.shift.gear, 3);
+    // Output node of the transmission massless between undamped C2 and C3: the lossy gear
+    // sits on the path, so the set is rejected naming it; with the gear ideal it runs.
+    let removed = [idx::T_I2, idx::T_B2, idx::T_B3];
+    let mut s = sim(&removed, Integrator::Rk4, 2e-4);
     let e = s.initialize(0.0).unwrap_err();
     assert!(
-        e.contains("Drivetrain\\Prop_Diff\\I2") && e.contains("Drivetrain\\Prop_Diff\\B1"),
+        e.contains("Drivetrain\\Transmission\\I2") && e.contains("Drivetrain\\Transmission\\gear"),
         "{e}"
     );
+    let s = initialized(&[idx::T_I2, idx::T_B2, idx::T_B3, idx::GEAR]).unwrap();
+    let run = wot_run(s, 2600.0, 6.0).unwrap();
+    let s = run.final_sim.unwrap();
+    assert_eq!(s.shift.gear, 3, "shifts through the series springs");
+    let (t2, t3) = (
+        s.params.k_trans_2 * s.state()[1],
+        s.params.k_trans_3 * s.state()[2],
+    );
+    let r = s.out.gear_ratio;
+    assert!(
+        (r * t2 - t3).abs() < 1e-3 * t3.abs().max(1.0),
+        "{t2}·{r} vs {t3}"
+    );
+    let balance = s.energy_in - s.energy_out - s.energy_dissipated - s.out.stored_energy;
+    assert!(balance.abs() < 0.005 * s.total_activity(), "{balance}");
 }
 
 #[test]
