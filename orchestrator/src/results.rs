@@ -75,12 +75,16 @@ pub struct RunResult {
     pub warnings: Vec<String>,
 }
 
-/// Formats a number for CSV: shortest round-trip form.
-fn num(x: f64) -> String {
+/// Appends a number in shortest round-trip form (`0`, `0.1`, `1e-7`, `NaN`, `inf`).
+fn push_num(line: &mut String, x: f64, buf: &mut ryu::Buffer) {
     if x == 0.0 {
-        "0".to_string()
+        line.push('0');
+    } else if x.is_nan() {
+        line.push_str("NaN");
+    } else if x.is_infinite() {
+        line.push_str(if x > 0.0 { "inf" } else { "-inf" });
     } else {
-        format!("{x:?}")
+        line.push_str(buf.format_finite(x));
     }
 }
 
@@ -95,15 +99,18 @@ fn write_table(
         line.push(',');
         line.push_str(&csv_field(n));
     }
-    writeln!(w, "{line}")?;
+    line.push('\n');
+    w.write_all(line.as_bytes())?;
+    let mut buf = ryu::Buffer::new();
     for (r, t) in time.iter().enumerate() {
         line.clear();
-        line.push_str(&num(*t));
+        push_num(&mut line, *t, &mut buf);
         for c in columns {
             line.push(',');
-            line.push_str(&num(c[r]));
+            push_num(&mut line, c[r], &mut buf);
         }
-        writeln!(w, "{line}")?;
+        line.push('\n');
+        w.write_all(line.as_bytes())?;
     }
     w.flush()
 }

@@ -130,11 +130,20 @@ fn the_truck_system_file_parses_and_with_its_fmus_runs() {
     assert_eq!(spec.experiment.stop_time, 100.0);
     assert_eq!(
         spec.outputs_of_interest.variables,
-        ["VehiclePitch.speed", "VehiclePitch.acceleration", "Engine.speed", "Engine.torque", "Engine.fuel_mass"]
+        [
+            "VehiclePitch.speed",
+            "VehiclePitch.acceleration",
+            "Engine.speed",
+            "Engine.torque",
+            "Engine.fuel_mass"
+        ]
     );
     let Some(f) = fmus() else { return };
     if !names.iter().all(|n| f.join(format!("{n}.fmu")).exists()) {
-        eprintln!("skipping the truck run: not all of {names:?} are in {}", f.display());
+        eprintln!(
+            "skipping the truck run: not all of {names:?} are in {}",
+            f.display()
+        );
         return;
     }
     for u in &mut spec.units {
@@ -142,16 +151,35 @@ fn the_truck_system_file_parses_and_with_its_fmus_runs() {
     }
     let base = path.parent().unwrap();
     let mut sys = System::build(spec, base, "system.toml", &mut FmuLoader::default()).unwrap();
-    let r = sys.run(RunOptions { stop_time: Some(10.0), ..Default::default() }).unwrap();
+    let r = sys
+        .run(RunOptions {
+            stop_time: Some(10.0),
+            ..Default::default()
+        })
+        .unwrap();
     eprintln!(
         "truck 10 s: {:.2} s wall, speed {:.2} m/s, fuel {:.4} kg, bonds {:?}",
         r.wall_time,
         r.series("VehiclePitch.speed").unwrap().last().unwrap(),
         r.final_value("Engine.fuel_mass").unwrap(),
-        r.bonds.iter().map(|b| (b.name.clone(), b.energy_transferred, b.residual_energy)).collect::<Vec<_>>()
+        r.bonds
+            .iter()
+            .map(|b| (b.name.clone(), b.energy_transferred, b.residual_energy))
+            .collect::<Vec<_>>()
     );
     for b in &r.bonds {
-        assert!(b.residual_energy.abs() < 0.01 * b.activity.max(1.0), "{}: residual {} of activity {}", b.name, b.residual_energy, b.activity);
+        assert!(
+            b.residual_energy.abs() < 0.01 * b.activity.max(1.0),
+            "{}: residual {} of activity {}",
+            b.name,
+            b.residual_energy,
+            b.activity
+        );
     }
-    assert!(r.series("VehiclePitch.speed").unwrap().iter().all(|v| v.is_finite()));
+    assert!(
+        r.series("VehiclePitch.speed")
+            .unwrap()
+            .iter()
+            .all(|v| v.is_finite())
+    );
 }
