@@ -282,7 +282,7 @@ pub const ELEMENTS: [ElementSpec; N_ELEMENTS] = [
         D::Rotational,
         R::Massless,
         &["J_wheel_rear"],
-        Some("wheel"),
+        None,
     ),
     el(
         "VehiclePitch\\tire_rear\\C_tire",

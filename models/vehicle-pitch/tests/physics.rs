@@ -593,3 +593,79 @@ fn linearised_modes_and_the_euler_limit() {
         }
     }
 }
+
+#[test]
+fn extreme_inputs_stay_finite_in_full_reduced_and_massless_wheel_configurations() {
+    let mut massless = RemovalSet::NONE;
+    massless.set(tire(1, TIRE_JWHEEL), true);
+    massless.set(tire(0, TIRE_JWHEEL), true);
+    for removed in [RemovalSet::NONE, paper_reduced_set(), massless] {
+        for (label, inp, v0) in [
+            (
+                "wheelspin",
+                Inputs {
+                    drive_torque: 80_000.0,
+                    brake: 0.0,
+                    slope: 0.0,
+                },
+                0.0,
+            ),
+            (
+                "reverse torque",
+                Inputs {
+                    drive_torque: -20_000.0,
+                    brake: 0.0,
+                    slope: 0.0,
+                },
+                0.0,
+            ),
+            (
+                "locked at speed",
+                Inputs {
+                    drive_torque: 0.0,
+                    brake: 1.0,
+                    slope: 0.0,
+                },
+                35.0,
+            ),
+            (
+                "drive against brake",
+                Inputs {
+                    drive_torque: 30_000.0,
+                    brake: 1.0,
+                    slope: 0.0,
+                },
+                0.0,
+            ),
+            (
+                "steep hill, brake",
+                Inputs {
+                    drive_torque: 0.0,
+                    brake: 1.0,
+                    slope: 0.3,
+                },
+                0.0,
+            ),
+            (
+                "rolling back downhill",
+                Inputs {
+                    drive_torque: 0.0,
+                    brake: 0.0,
+                    slope: 0.1,
+                },
+                0.0,
+            ),
+        ] {
+            let mut s = sim(removed, Integrator::Euler, H, v0);
+            let trace = run(&mut s, 5.0, H, |_| inp).unwrap_or_else(|e| panic!("{label}: {e}"));
+            assert!(
+                trace.iter().all(|v| v.is_finite() && v.abs() < 100.0),
+                "{label}"
+            );
+            assert!(
+                s.out.normal_load.iter().all(|f| f.is_finite() && *f >= 0.0),
+                "{label}"
+            );
+        }
+    }
+}
