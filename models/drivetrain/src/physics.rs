@@ -149,6 +149,10 @@ impl Coupling {
     /// and continuous for all speeds; the turbine torque strictly decreases with the
     /// turbine speed; dissipation T_p·ω_p − T_t·ω_t ≥ 0.
     pub fn torques(&self, omega_p: f64, omega_t: f64) -> (f64, f64) {
+        if !(omega_p.is_finite() && omega_t.is_finite()) {
+            // energy::interp1 cannot take NaN; let the non-finite value reach the step check.
+            return (f64::NAN, f64::NAN);
+        }
         if omega_p < 0.0 {
             let (p, t) = self.torques(-omega_p, -omega_t);
             return (-p, -t);
@@ -774,6 +778,17 @@ impl Sim {
                 "internal_step must be finite and > 0, got {}",
                 self.internal_step
             ));
+        }
+        for (input, v) in [
+            ("engine_speed", self.inputs.engine_speed),
+            ("wheel_speed", self.inputs.wheel_speed),
+            ("throttle", self.inputs.throttle),
+        ] {
+            if !v.is_finite() {
+                return Err(format!(
+                    "input {input} must be finite at initialization, got {v}"
+                ));
+            }
         }
         self.coupling = Coupling::new(self.params.tc_k0_rpm, self.params.tc_tr0);
         let layout = Layout::new(&self.params, self.removed)?;
@@ -1541,7 +1556,19 @@ impl Sim {
                 if failed {
                     return Err("the algebraic (massless-node) equations have no solution at the initial state".into());
                 }
-                for lambda in jac.complex_eigenvalues().iter() {
+                if jac.iter().any(|v| !v.is_finite()) {
+                    return Err(
+                        "the linearised drivetrain equations are not finite at the initial state"
+                            .into(),
+                    );
+                }
+                // Bounded Schur iteration: never hang on a pathological matrix.
+                let Some(schur) = jac.try_schur(1e-14, 100_000) else {
+                    return Err(
+                        "the eigenvalues of the linearised drivetrain did not converge".into(),
+                    );
+                };
+                for lambda in schur.complex_eigenvalues().iter() {
                     let h = max_stable_step(self.integrator, lambda.re, lambda.im);
                     if h < best.step {
                         best.step = h;

@@ -283,3 +283,25 @@ fn removals_of_losses_and_efficiencies_remove_exactly_their_dissipation() {
         }
     }
 }
+
+#[test]
+fn bad_inputs_give_errors_not_nan_or_hangs() {
+    let mut s = sim(&[], Integrator::Rk4, 2e-4);
+    s.inputs.engine_speed = f64::NAN;
+    assert!(s.initialize(0.0).unwrap_err().contains("engine_speed"));
+    let mut s = sim(&[], Integrator::Rk4, 2e-4);
+    s.initialize(0.0).unwrap();
+    s.inputs.wheel_speed = f64::INFINITY;
+    let e = s.step(COMM_STEP).unwrap_err();
+    assert!(e.contains("non-finite") || e.contains("no solution"), "{e}");
+    let mut s = sim(&[idx::P_I2], Integrator::Rk4, 5e-5);
+    s.initialize(0.0).unwrap();
+    s.inputs.engine_speed = f64::NAN;
+    assert!(s.step(COMM_STEP).is_err());
+    let mut s = sim(&[], Integrator::Rk4, 2e-4);
+    s.params.k_prop_1 = -1.0;
+    assert!(s.initialize(0.0).unwrap_err().contains("Prop_Diff.k_C1"));
+    let mut s = sim(&[], Integrator::Rk4, 3e-4);
+    s.initialize(0.0).unwrap();
+    assert!(s.step(COMM_STEP).unwrap_err().contains("integer multiple"));
+}
