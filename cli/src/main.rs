@@ -453,7 +453,30 @@ fn simulate(
             file: abs_in,
             interpolation: orchestrator::Interpolation::Linear,
         });
+        let inputs: Vec<&str> = md
+            .model_variables
+            .variables
+            .iter()
+            .filter(|v| v.causality == Some(model_description::Causality::Input))
+            .map(|v| v.name.as_str())
+            .collect();
         for c in columns {
+            if !inputs.contains(&c.as_str()) {
+                return Err(bad(format!(
+                    "--input {}: column '{c}' is not an input of {}{} (its inputs: {})",
+                    input.display(),
+                    fmu.display(),
+                    orchestrator::names::did_you_mean(&orchestrator::names::nearest(
+                        &c,
+                        inputs.iter().copied()
+                    )),
+                    if inputs.is_empty() {
+                        "none".to_string()
+                    } else {
+                        inputs.join(", ")
+                    }
+                )));
+            }
             spec.connections.push(ConnectionSpec {
                 from: format!("input.{c}"),
                 to: OneOrMany::One(format!("{unit}.{c}")),
@@ -493,11 +516,21 @@ fn simulate(
     });
     forward_logs(&system, log);
     let (mut result, failure) = split_outcome(outcome)?;
+    // fmpy-style: only the FMU's variables, named as in the FMU (the input table's
+    // columns are left out).
     let prefix = format!("{unit}.");
+    let keep: Vec<bool> = result
+        .names
+        .iter()
+        .map(|n| n.starts_with(&prefix))
+        .collect();
+    let mut k = keep.iter();
+    result.columns.retain(|_| *k.next().expect("same length"));
+    let mut k = keep.iter();
+    result.units.retain(|_| *k.next().expect("same length"));
+    result.names.retain(|n| n.starts_with(&prefix));
     for n in &mut result.names {
-        if let Some(s) = n.strip_prefix(&prefix) {
-            *n = s.to_string();
-        }
+        *n = n[prefix.len()..].to_string();
     }
     output::write_atomic(out, |w| result.write_csv(w))?;
     let units_path = PathBuf::from(format!("{}.units.csv", out.display()));

@@ -305,7 +305,8 @@ fn simulate_with_an_input_table() {
     );
     assert_eq!(code(&o), 2);
     assert!(
-        stderr(&o).contains("unit 'fmu' has no variable 'torqe' (did you mean 'torque'?)"),
+        stderr(&o).contains("--input bad.csv: column 'torqe' is not an input of")
+            && stderr(&o).contains("(did you mean 'torque'?) (its inputs: torque)"),
         "{}",
         stderr(&o)
     );

@@ -29,7 +29,9 @@ pub fn nearest<'a>(wanted: &str, candidates: impl IntoIterator<Item = &'a str>) 
         .filter_map(|c| {
             let d = distance(wanted, c);
             let lc = c.to_lowercase();
-            let contains = !lw.is_empty() && (lc.contains(&lw) || lw.contains(&lc));
+            let contains = lw.chars().count() >= 3
+                && lc.chars().count() >= 3
+                && (lc.contains(&lw) || lw.contains(&lc));
             (d <= limit || contains).then_some((if contains { d.min(limit) } else { d }, c))
         })
         .collect();
