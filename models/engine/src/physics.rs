@@ -152,9 +152,9 @@ impl EngineSim {
         if self.removed.contains(J) {
             return Err(ConfigError(format!(
                 "removing `{}` is ill-posed: the crankshaft port takes the load torque as input and returns the \
-                 crank speed, which only the engine inertia can integrate; a massless crank would need the speed \
-                 as an input. Keep `{}`, or merge it with the torque-converter pump inertia (Drivetrain unit) and \
-                 swap the port causality there",
+                 crank speed, which only the crank inertia (engine plus converter pump) can integrate; a massless \
+                 crank would need the speed as an input. Keep `{}`, or move the inertia into the Drivetrain unit \
+                 and swap the crankshaft port's causality there",
                 ELEMENTS[J].name, ELEMENTS[J].name
             )));
         }
