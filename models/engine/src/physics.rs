@@ -159,6 +159,12 @@ impl EngineSim {
             )));
         }
         self.check_parameters()?;
+        if !self.inputs.throttle.is_finite() || !self.inputs.load_torque.is_finite() {
+            return Err(ConfigError(format!(
+                "non-finite start input: throttle = {}, load_torque = {} N.m",
+                self.inputs.throttle, self.inputs.load_torque
+            )));
+        }
         let p = &self.params;
         let k_t = p.indicated_efficiency * p.lower_heating_value * p.injections_per_rev
             / (2.0 * std::f64::consts::PI);

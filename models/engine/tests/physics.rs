@@ -430,6 +430,9 @@ fn bad_parameters_and_steps_are_rejected_with_names() {
     });
     assert!(sim.initialize().unwrap_err().0.contains("fuel_cut_speed"));
     let mut sim = EngineSim::default();
+    sim.inputs.load_torque = f64::INFINITY;
+    assert!(sim.initialize().unwrap_err().0.contains("load_torque"));
+    let mut sim = EngineSim::default();
     sim.internal_step = 0.0;
     assert!(sim.initialize().unwrap_err().0.contains("internal_step"));
     let mut sim = EngineSim::default();
