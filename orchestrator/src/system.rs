@@ -1255,6 +1255,85 @@ struct Run {
     h_min_used: f64,
     h_max_used: f64,
     t: f64,
+    /// Worker threads for threaded Jacobi.
+    pool: Option<Pool>,
+}
+
+/// A unit handed to a worker thread for one `do_step`.
+struct Job {
+    index: usize,
+    unit: Box<dyn Unit>,
+    t: f64,
+    h: f64,
+}
+
+/// A worker's answer.
+struct Done {
+    index: usize,
+    unit: Box<dyn Unit>,
+    result: Result<(), UnitError>,
+    ns: u128,
+}
+
+/// Persistent workers for threaded Jacobi: bounded channels (preallocated), units move
+/// to a worker and back by pointer.
+struct Pool {
+    jobs: Vec<std::sync::mpsc::SyncSender<Job>>,
+    done: std::sync::mpsc::Receiver<Done>,
+}
+
+/// Stands in for a unit while a worker steps it (a zero-sized box: no allocation).
+struct Parked;
+
+impl Unit for Parked {
+    fn name(&self) -> &str {
+        "(unit being stepped by a worker)"
+    }
+    fn interface(&self) -> UnitInterface {
+        UnitInterface::default()
+    }
+    fn setup_experiment(
+        &mut self,
+        _: f64,
+        _: Option<f64>,
+        _: Option<f64>,
+    ) -> Result<(), UnitError> {
+        Err(UnitError::unsupported("a parked unit"))
+    }
+    fn enter_initialization(&mut self) -> Result<(), UnitError> {
+        Err(UnitError::unsupported("a parked unit"))
+    }
+    fn exit_initialization(&mut self) -> Result<(), UnitError> {
+        Err(UnitError::unsupported("a parked unit"))
+    }
+    fn set_real(&mut self, _: &[u32], _: &[f64]) -> Result<(), UnitError> {
+        Err(UnitError::unsupported("a parked unit"))
+    }
+    fn get_real(&mut self, _: &[u32], _: &mut [f64]) -> Result<(), UnitError> {
+        Err(UnitError::unsupported("a parked unit"))
+    }
+    fn do_step(&mut self, _: f64, _: f64) -> Result<(), UnitError> {
+        Err(UnitError::unsupported("a parked unit"))
+    }
+}
+
+fn worker(jobs: std::sync::mpsc::Receiver<Job>, done: std::sync::mpsc::SyncSender<Done>) {
+    while let Ok(mut job) = jobs.recv() {
+        let t0 = Instant::now();
+        let result = job.unit.do_step(job.t, job.h);
+        let ns = t0.elapsed().as_nanos();
+        if done
+            .send(Done {
+                index: job.index,
+                unit: job.unit,
+                result,
+                ns,
+            })
+            .is_err()
+        {
+            break;
+        }
+    }
 }
 
 impl System {
@@ -1528,17 +1607,36 @@ impl System {
                         self.mark_step_start(u);
                     }
                 }
-                if run.threads > 1 {
-                    let per = self.units.len().div_ceil(run.threads);
-                    std::thread::scope(|s| {
-                        for chunk in self.units.chunks_mut(per) {
-                            s.spawn(move || {
-                                for rt in chunk.iter_mut().filter(|r| r.active) {
-                                    rt.timed_step(t);
-                                }
-                            });
+                if let Some(pool) = run.pool.as_ref() {
+                    // Hand each active unit (a pointer move) to a worker, round robin.
+                    let mut sent = 0;
+                    for u in 0..self.units.len() {
+                        if !self.units[u].active {
+                            continue;
                         }
-                    });
+                        let unit = std::mem::replace(&mut self.units[u].unit, Box::new(Parked));
+                        let job = Job {
+                            index: u,
+                            unit,
+                            t,
+                            h: self.units[u].h_now,
+                        };
+                        pool.jobs[sent % pool.jobs.len()]
+                            .send(job)
+                            .expect("worker threads live for the whole run");
+                        sent += 1;
+                    }
+                    for _ in 0..sent {
+                        let done = pool
+                            .done
+                            .recv()
+                            .expect("worker threads live for the whole run");
+                        let rt = &mut self.units[done.index];
+                        rt.unit = done.unit;
+                        rt.pending = done.result.err();
+                        rt.do_step_ns += done.ns;
+                        rt.steps += 1;
+                    }
                 } else {
                     for rt in self.units.iter_mut().filter(|r| r.active) {
                         rt.timed_step(t);
@@ -1692,19 +1790,47 @@ impl System {
             h_min_used: f64::INFINITY,
             h_max_used: 0.0,
             t: start,
+            pool: None,
         };
         self.initialize(start, stop)?;
         for b in 0..self.bonds.len() {
             let pb = self.side_power(b, 1);
             self.bonds[b].last_power_b = pb;
         }
-        let outcome = self.record_row(&mut run, start).and_then(|()| {
-            self.record_bonds(&mut run, start, 0.0);
-            match &variable {
-                None => self.run_fixed(&mut run, n_fixed, &mut options.progress),
-                Some(vs) => self.run_variable(&mut run, vs, &mut options.progress),
-            }
-        });
+        let threaded = run.threads > 1 && algorithm == Algorithm::Jacobi && self.units.len() > 1;
+        let mut body = |system: &mut System, run: &mut Run| {
+            system.record_row(run, start).and_then(|()| {
+                system.record_bonds(run, start, 0.0);
+                match &variable {
+                    None => system.run_fixed(run, n_fixed, &mut options.progress),
+                    Some(vs) => system.run_variable(run, vs, &mut options.progress),
+                }
+            })
+        };
+        let outcome = if threaded {
+            let n = self.units.len();
+            std::thread::scope(|s| {
+                let (done_tx, done_rx) = std::sync::mpsc::sync_channel(n);
+                let mut jobs = Vec::new();
+                for _ in 0..run.threads.min(n) {
+                    let (tx, rx) = std::sync::mpsc::sync_channel(n);
+                    let done = done_tx.clone();
+                    s.spawn(move || worker(rx, done));
+                    jobs.push(tx);
+                }
+                drop(done_tx);
+                run.pool = Some(Pool {
+                    jobs,
+                    done: done_rx,
+                });
+                let outcome = body(self, &mut run);
+                // Dropping the senders ends the workers before the scope joins them.
+                run.pool = None;
+                outcome
+            })
+        } else {
+            body(self, &mut run)
+        };
         if outcome.is_ok() {
             for rt in &mut self.units {
                 if let Err(e) = rt.unit.terminate() {

@@ -84,9 +84,12 @@ fn twenty_thousand_steps_allocate_nothing() {
     // One test at a time: the counter is global.
     static ONE: Mutex<()> = Mutex::new(());
     let _g = ONE.lock().unwrap();
-    for alg in ["gauss-seidel", "jacobi"] {
-        let spec =
-            SystemSpec::from_toml_str(&SYSTEM.replace("ALG", alg), Path::new("t.toml")).unwrap();
+    // Threaded Jacobi too: persistent workers, bounded (preallocated) channels.
+    for (alg, threads) in [("gauss-seidel", 1), ("jacobi", 1), ("jacobi", 2)] {
+        let text = SYSTEM
+            .replace("ALG", alg)
+            .replace("step = 1e-4", &format!("step = 1e-4\nthreads = {threads}"));
+        let spec = SystemSpec::from_toml_str(&text, Path::new("t.toml")).unwrap();
         let mut sys = System::build(spec, Path::new("."), "t.toml", &mut loader).unwrap();
         let samples: &'static Mutex<Vec<(f64, u64)>> =
             Box::leak(Box::new(Mutex::new(Vec::with_capacity(1000))));
@@ -106,11 +109,15 @@ fn twenty_thousand_steps_allocate_nothing() {
         let (t0, n0) = s[0];
         let (t1, n1) = s[s.len() - 1];
         eprintln!(
-            "{alg}: {} allocations between t = {t0} and t = {t1} ({} steps)",
+            "{alg} ({threads} threads): {} allocations between t = {t0} and t = {t1} ({} steps)",
             n1 - n0,
             ((t1 - t0) / 1e-4).round()
         );
-        assert_eq!(n1 - n0, 0, "{alg}: the stepping loop allocated");
+        assert_eq!(
+            n1 - n0,
+            0,
+            "{alg} ({threads} threads): the stepping loop allocated"
+        );
         assert!(r.bond("shaft").unwrap().activity > 0.0);
     }
 }
