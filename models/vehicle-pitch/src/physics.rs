@@ -551,6 +551,23 @@ impl Config {
     }
 }
 
+/// |R(hλ)| of the scheme's stability function (Euler 1 + z; RK4 1 + z + z²/2 + z³/6 + z⁴/24).
+fn amplification(integrator: Integrator, h: f64, re: f64, im: f64) -> f64 {
+    let (zr, zi) = (h * re, h * im);
+    match integrator {
+        Integrator::Euler => (1.0 + zr).hypot(zi),
+        Integrator::Rk4 => {
+            let (mut ar, mut ai) = (1.0 / 24.0, 0.0);
+            for c in [1.0 / 6.0, 0.5, 1.0, 1.0] {
+                let (nr, ni) = (ar * zr - ai * zi + c, ar * zi + ai * zr);
+                ar = nr;
+                ai = ni;
+            }
+            ar.hypot(ai)
+        }
+    }
+}
+
 /// Everything one evaluation of the equations yields.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Eval {
@@ -679,7 +696,62 @@ impl Sim {
         for (m, p) in sim.meters.iter_mut().zip(sim.out.dissipation) {
             m.reset_power(p);
         }
+        sim.check_step(inputs)?;
         Ok(sim)
+    }
+
+    /// Eigenvalues (re, im) of the finite-difference Jacobian of the equations at the
+    /// current state and inputs.
+    pub fn linearised_modes(&self, inputs: &Inputs) -> Vec<(f64, f64)> {
+        let n = self.cfg.n_states;
+        let f0 = self.evaluate(&self.s, inputs).ds;
+        let mut jac = DMatrix::zeros(n, n);
+        for j in 0..n {
+            let mut x = self.s;
+            let dx = 1e-7 * (1.0 + x[j].abs());
+            x[j] += dx;
+            let f1 = self.evaluate(&x, inputs).ds;
+            for i in 0..n {
+                jac[(i, j)] = (f1[i] - f0[i]) / dx;
+            }
+        }
+        jac.complex_eigenvalues()
+            .iter()
+            .map(|c| (c.re, c.im))
+            .collect()
+    }
+
+    /// Rejects an internal step outside the integrator's stability region for the modes
+    /// of this configuration at its initial state (e.g. the fast pitch mode left when
+    /// `body\J` goes with the axle masses while the springs stay). Modes that only appear
+    /// later (a brake at standstill) are covered by the documented default step.
+    fn check_step(&self, inputs: &Inputs) -> Result<(), String> {
+        let modes = self.linearised_modes(inputs);
+        // Allow a growth of at most 0.1 per second (a lightly damped mode under Euler).
+        let unstable = |h: f64| {
+            modes
+                .iter()
+                .copied()
+                .find(|&(re, im)| amplification(self.integrator, h, re, im) > 1.0 + 0.1 * h)
+        };
+        let Some((re, im)) = unstable(self.h) else {
+            return Ok(());
+        };
+        let mut h_ok = self.h;
+        while h_ok > 1e-9 && unstable(h_ok).is_some() {
+            h_ok *= 0.5;
+        }
+        let removed = self.cfg.removed.names(&ELEMENTS);
+        Err(format!(
+            "internal_step = {:e} s is outside the {:?} stability region of this configuration{}: it has a mode λ = {re:.1}{im:+.1}i 1/s at the initial state; use internal_step <= {h_ok:e} s",
+            self.h,
+            self.integrator,
+            if removed.is_empty() {
+                String::new()
+            } else {
+                format!(" ({} removed)", removed.join(", "))
+            }
+        ))
     }
 
     /// Number of continuous states.

@@ -143,6 +143,17 @@ fn ill_posed_sets_are_rejected_at_exit_initialization_with_names() {
             .contains("m_body")
     );
     let mut m = instance();
+    m.internal_step = 0.05;
+    let msg = m
+        .exit_initialization(0.0)
+        .unwrap_err()
+        .message()
+        .to_string();
+    assert!(
+        msg.contains("stability region") && msg.contains("use internal_step <="),
+        "{msg}"
+    );
+    let mut m = instance();
     m.integrator = 7;
     assert!(
         m.exit_initialization(0.0)

@@ -669,3 +669,53 @@ fn extreme_inputs_stay_finite_in_full_reduced_and_massless_wheel_configurations(
         }
     }
 }
+
+#[test]
+fn random_removal_sets_run_or_are_rejected_by_name() {
+    // 400 pseudo-random subsets (each element removed with probability 1/3), 5 s of the
+    // accel/brake input each: no panic, no NaN, or a rejection naming elements.
+    let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
+    let (mut ran, mut rejected, mut too_stiff) = (0, 0, 0);
+    for _ in 0..400 {
+        let mut r = RemovalSet::NONE;
+        for k in 0..N_ELEMENTS {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            if (seed >> 33) % 3 == 0 {
+                r.set(k, true);
+            }
+        }
+        match Sim::new(
+            Params::default(),
+            r,
+            Integrator::Euler,
+            H,
+            0.0,
+            &Inputs::default(),
+        ) {
+            Ok(mut s) => {
+                let trace = run(&mut s, 5.0, H, |t| accel_brake(t * 4.0))
+                    .unwrap_or_else(|e| panic!("{:?}: {e}", r.names(&ELEMENTS)));
+                assert!(
+                    trace.iter().all(|v| v.is_finite()),
+                    "{:?}",
+                    r.names(&ELEMENTS)
+                );
+                ran += 1;
+            }
+            Err(m) => {
+                assert!(m.contains("VehiclePitch\\"), "{m}");
+                if m.contains("stability region") {
+                    too_stiff += 1;
+                } else {
+                    rejected += 1;
+                }
+            }
+        }
+    }
+    println!(
+        "random removal sets: {ran} ran, {rejected} rejected as ill-posed, {too_stiff} rejected as too stiff for 1e-3 s Euler"
+    );
+    assert!(ran > 0);
+}
