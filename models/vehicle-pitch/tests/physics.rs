@@ -682,7 +682,7 @@ fn random_removal_sets_run_or_are_rejected_by_name() {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            if (seed >> 33) % 3 == 0 {
+            if (seed >> 33).is_multiple_of(3) {
                 r.set(k, true);
             }
         }
