@@ -1608,10 +1608,17 @@ impl System {
                     }
                 }
                 if let Some(pool) = run.pool.as_ref() {
-                    // Hand each active unit (a pointer move) to a worker, round robin.
+                    // Hand active units (a pointer move) to the workers round robin; every
+                    // `slots`-th one the master steps itself meanwhile.
+                    let slots = pool.jobs.len() + 1;
                     let mut sent = 0;
+                    let mut k = 0;
                     for u in 0..self.units.len() {
                         if !self.units[u].active {
+                            continue;
+                        }
+                        k += 1;
+                        if k % slots == 0 {
                             continue;
                         }
                         let unit = std::mem::replace(&mut self.units[u].unit, Box::new(Parked));
@@ -1621,10 +1628,17 @@ impl System {
                             t,
                             h: self.units[u].h_now,
                         };
-                        pool.jobs[sent % pool.jobs.len()]
+                        pool.jobs[(k % slots) - 1]
                             .send(job)
                             .expect("worker threads live for the whole run");
                         sent += 1;
+                    }
+                    let mut k = 0;
+                    for rt in self.units.iter_mut().filter(|r| r.active) {
+                        k += 1;
+                        if k % slots == 0 {
+                            rt.timed_step(t);
+                        }
                     }
                     for _ in 0..sent {
                         let done = pool
@@ -1812,7 +1826,8 @@ impl System {
             std::thread::scope(|s| {
                 let (done_tx, done_rx) = std::sync::mpsc::sync_channel(n);
                 let mut jobs = Vec::new();
-                for _ in 0..run.threads.min(n) {
+                // The master thread is one of the `threads`.
+                for _ in 1..run.threads.min(n) {
                     let (tx, rx) = std::sync::mpsc::sync_channel(n);
                     let done = done_tx.clone();
                     s.spawn(move || worker(rx, done));
