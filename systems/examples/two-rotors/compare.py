@@ -67,7 +67,12 @@ def main():
         worst = max(max(abs(p[1] - q[1]), abs(p[2] - q[2])) for p, q in zip(fmpy_rows[:n], proper_rows[:n]))
         tworst = max(abs(p[0] - q[0]) for p, q in zip(fmpy_rows[:n], proper_rows[:n]))
         print(f"rows: fmpy {len(fmpy_rows)}, proper {len(proper_rows)}; max |difference| {worst:.3e} (time grid {tworst:.1e})")
-        print(f"wall time: fmpy {fmpy_wall:.3f} s, proper {proper_wall:.3f} s (process, incl. start-up); ratio fmpy/proper = {fmpy_wall / proper_wall:.1f}")
+        import json
+        with open(os.path.join(out, "summary.json")) as f:
+            run_wall = json.load(f)["wall_time_s"]
+        print(f"wall time: fmpy simulate_ssp {fmpy_wall:.3f} s; proper process {proper_wall:.3f} s (start-up, FMU extraction, "
+              f"CSV writing included), its run {run_wall:.3f} s")
+        print(f"ratio fmpy/proper = {fmpy_wall / proper_wall:.1f} (process), {fmpy_wall / run_wall:.1f} (run)")
         ok = worst <= a.tol and abs(len(fmpy_rows) - len(proper_rows)) <= 1
         print("agree" if ok else "DISAGREE")
         return 0 if ok else 1
