@@ -135,6 +135,10 @@ results up to the failure are written, summary.json says \"status\": \"failed\",
         /// Write into a non-empty folder that is not an earlier proper output.
         #[arg(long)]
         force: bool,
+        /// Do not time each unit's doStep (summary.json then has null do_step_seconds); saves
+        /// two clock reads per unit and step.
+        #[arg(long)]
+        no_unit_timing: bool,
     },
     /// Plot columns of a results CSV into a PNG or SVG file.
     #[command(
@@ -251,8 +255,18 @@ fn main() -> ExitCode {
             plot,
             out,
             force,
+            no_unit_timing,
         } => run(
-            &system, &common, algorithm, &set, &fmu, &plot, &out, force, &log,
+            &system,
+            &common,
+            algorithm,
+            &set,
+            &fmu,
+            &plot,
+            &out,
+            force,
+            no_unit_timing,
+            &log,
         ),
         Command::Plot {
             csv,
@@ -583,6 +597,7 @@ fn run(
     plots: &[String],
     out: &Path,
     force: bool,
+    no_unit_timing: bool,
     log: &Log,
 ) -> Result<(), Failure> {
     let mut spec = SystemSpec::read(system_path).map_err(|e| bad(e.to_string()))?;
@@ -637,6 +652,7 @@ fn run(
         output_interval: common.output_interval,
         set: assignments,
         progress: progress_bar(log),
+        no_unit_timing,
     };
     let outcome = system.run(options);
     forward_logs(&system, log);

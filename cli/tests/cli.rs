@@ -392,6 +392,24 @@ fn run_writes_results_bonds_and_summary_and_respects_the_out_policy() {
     assert_eq!(summary["status"], "ok");
     assert_eq!(summary["steps"], 200);
     assert!(summary["units"][0]["do_step_seconds"].as_f64().unwrap() > 0.0);
+    // Without unit timing the summary says null.
+    let o = proper(
+        &[
+            "run",
+            "system.toml",
+            "--out",
+            "untimed",
+            "--no-unit-timing",
+            "-q",
+        ],
+        d.path(),
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let untimed: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.path().join("untimed/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(untimed["units"][0]["do_step_seconds"].is_null());
     // Running again into the same (ours) folder is fine; --stop-time overrides.
     let o = proper(
         &[

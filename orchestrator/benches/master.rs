@@ -1,7 +1,7 @@
 //! Master overhead per communication step with N trivial in-memory units (N = 1, 4, 16):
 //! a chain of gains (`y = u`), each fed by the previous one, Gauss–Seidel and Jacobi.
 //! The units do nothing, so the time is the master's: propagating, setting, stepping,
-//! getting and bookkeeping.
+//! getting and bookkeeping. Per step = the reported time / 10 000.
 
 use std::path::Path;
 
@@ -38,12 +38,23 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("master_step");
     group.sample_size(20);
     group.throughput(Throughput::Elements(STEPS));
-    for algorithm in ["gauss-seidel", "jacobi"] {
+    // "untimed": without the per-unit doStep timing (two clock reads per unit and step).
+    for (label, algorithm, untimed) in [
+        ("gauss-seidel", "gauss-seidel", false),
+        ("jacobi", "jacobi", false),
+        ("gauss-seidel-untimed", "gauss-seidel", true),
+    ] {
         for n in [1usize, 4, 16] {
-            group.bench_with_input(BenchmarkId::new(algorithm, n), &n, |b, &n| {
+            group.bench_with_input(BenchmarkId::new(label, n), &n, |b, &n| {
                 b.iter_batched(
                     || chain(n, algorithm),
-                    |mut sys| sys.run(RunOptions::default()).unwrap(),
+                    |mut sys| {
+                        sys.run(RunOptions {
+                            no_unit_timing: untimed,
+                            ..Default::default()
+                        })
+                        .unwrap()
+                    },
                     criterion::BatchSize::LargeInput,
                 )
             });

@@ -32,8 +32,9 @@ pub struct BondSummary {
 pub struct UnitStats {
     /// Unit name.
     pub name: String,
-    /// Wall time spent inside `do_step` (s).
-    pub do_step_seconds: f64,
+    /// Wall time spent inside `do_step` (s); `None` when timing was off
+    /// ([`RunOptions::no_unit_timing`](crate::RunOptions)).
+    pub do_step_seconds: Option<f64>,
     /// Number of `do_step` calls.
     pub steps: u64,
 }

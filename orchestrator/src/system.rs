@@ -59,6 +59,9 @@ pub struct RunOptions {
     pub set: Vec<(String, Value)>,
     /// Called now and then with (time, stop time); must not block.
     pub progress: Option<Box<dyn FnMut(f64, f64) + Send>>,
+    /// Do not time each unit's `do_step` (saves two clock reads per unit and step, about
+    /// 150 ns on a virtual machine); [`UnitStats::do_step_seconds`](crate::UnitStats) is then `None`.
+    pub no_unit_timing: bool,
 }
 
 /// Where a value lives in a unit's exchange buffers.
@@ -153,6 +156,8 @@ struct UnitRt {
     pending: Option<UnitError>,
     do_step_ns: u128,
     steps: u64,
+    /// Time each `do_step`.
+    timing: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -1162,6 +1167,7 @@ impl UnitRt {
             pending: None,
             do_step_ns: 0,
             steps: 0,
+            timing: true,
         }
     }
 
@@ -1218,9 +1224,13 @@ impl UnitRt {
     }
 
     fn timed_step(&mut self, t: f64) {
-        let t0 = Instant::now();
-        self.pending = self.unit.do_step(t, self.h_now).err();
-        self.do_step_ns += t0.elapsed().as_nanos();
+        if self.timing {
+            let t0 = Instant::now();
+            self.pending = self.unit.do_step(t, self.h_now).err();
+            self.do_step_ns += t0.elapsed().as_nanos();
+        } else {
+            self.pending = self.unit.do_step(t, self.h_now).err();
+        }
         self.steps += 1;
     }
 
@@ -1265,6 +1275,7 @@ struct Job {
     unit: Box<dyn Unit>,
     t: f64,
     h: f64,
+    timed: bool,
 }
 
 /// A worker's answer.
@@ -1319,9 +1330,13 @@ impl Unit for Parked {
 
 fn worker(jobs: std::sync::mpsc::Receiver<Job>, done: std::sync::mpsc::SyncSender<Done>) {
     while let Ok(mut job) = jobs.recv() {
-        let t0 = Instant::now();
-        let result = job.unit.do_step(job.t, job.h);
-        let ns = t0.elapsed().as_nanos();
+        let (result, ns) = if job.timed {
+            let t0 = Instant::now();
+            let r = job.unit.do_step(job.t, job.h);
+            (r, t0.elapsed().as_nanos())
+        } else {
+            (job.unit.do_step(job.t, job.h), 0)
+        };
         if done
             .send(Done {
                 index: job.index,
@@ -1627,6 +1642,7 @@ impl System {
                             unit,
                             t,
                             h: self.units[u].h_now,
+                            timed: self.units[u].timing,
                         };
                         pool.jobs[(k % slots) - 1]
                             .send(job)
@@ -1751,6 +1767,9 @@ impl System {
             }
         }
         self.has_run = true;
+        for rt in &mut self.units {
+            rt.timing = !options.no_unit_timing;
+        }
         for (name, value) in std::mem::take(&mut options.set) {
             self.set_value(&name, value)?;
         }
@@ -2060,7 +2079,7 @@ impl System {
                 .iter()
                 .map(|u| UnitStats {
                     name: u.name.clone(),
-                    do_step_seconds: u.do_step_ns as f64 * 1e-9,
+                    do_step_seconds: u.timing.then_some(u.do_step_ns as f64 * 1e-9),
                     steps: u.steps,
                 })
                 .collect(),
