@@ -936,7 +936,7 @@ impl System {
         self.record.iter().map(|c| c.name.as_str()).collect()
     }
 
-    /// Sets a parameter or start value (`Unit.variable`) for the next run, replacing any
+    /// Sets a parameter or start value (`Unit.variable`) for all later runs, replacing any
     /// value from the system file.
     pub fn set_value(&mut self, name: &str, value: Value) -> Result<(), LoadError> {
         let names: Vec<&str> = self.units.iter().map(|u| u.name.as_str()).collect();
@@ -1770,6 +1770,14 @@ impl System {
         for rt in &mut self.units {
             rt.timing = !options.no_unit_timing;
         }
+        // Values from the options hold for this run only.
+        let file_values = self.init_values.clone();
+        let outcome = self.run_with(&mut options, wall);
+        self.init_values = file_values;
+        outcome
+    }
+
+    fn run_with(&mut self, options: &mut RunOptions, wall: Instant) -> Result<RunResult, RunError> {
         for (name, value) in std::mem::take(&mut options.set) {
             self.set_value(&name, value)?;
         }

@@ -346,6 +346,15 @@ fn overrides_final_values_and_rerun() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("B.k is Real but the value true is not"), "{e}");
+    // RunOptions::set holds for one run only.
+    let once = sys
+        .run(RunOptions {
+            stop_time: Some(0.2),
+            set: vec![("B.k".into(), orchestrator::Value::Real(100.0))],
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(once.final_value("B.k"), Some(100.0));
     // Runs again after reset: the same result.
     let again = sys
         .run(RunOptions {
