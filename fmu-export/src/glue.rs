@@ -179,6 +179,8 @@ pub struct Instance<M: FmuModel> {
     snapshots: Vec<*mut Snapshot<M>>,
     /// Strings returned by fmi2GetString, valid until the next call.
     strings: Vec<CString>,
+    /// Real outputs, checked finite after every step (no NaN ever reaches a host).
+    real_outputs: Vec<usize>,
 }
 
 #[derive(Debug, Clone)]
@@ -573,6 +575,9 @@ pub unsafe fn instantiate<M: FmuModel>(
             debug_assert_eq!(list.len(), *vr as usize);
             list.push(i);
         }
+        let real_outputs = (0..vars.len())
+            .filter(|&i| vars[i].role == Role::Output && matches!(vars[i].accessor, Accessor::Real(..)))
+            .collect();
         // SAFETY: checked non-null above; valid per the contract.
         let f = unsafe { &*functions };
         let mut instance = Box::new(Instance {
@@ -591,6 +596,7 @@ pub unsafe fn instantiate<M: FmuModel>(
             start_time: 0.0,
             snapshots: Vec::new(),
             strings: Vec::new(),
+            real_outputs,
         });
         instance.apply_baked();
         instance.log(
@@ -980,6 +986,17 @@ pub unsafe fn set_string<M: FmuModel>(
 }
 
 impl<M: FmuModel> Instance<M> {
+    fn real_value(&self, i: usize) -> f64 {
+        match self.vars[i].accessor {
+            Accessor::Real(get, _) => get(&self.model),
+            _ => 0.0,
+        }
+    }
+
+    fn first_non_finite_output(&self) -> Option<usize> {
+        self.real_outputs.iter().copied().find(|&i| !self.real_value(i).is_finite())
+    }
+
     fn snapshot(&self) -> Snapshot<M> {
         Snapshot {
             model: self.model.clone(),
@@ -1338,6 +1355,15 @@ pub unsafe fn do_step<M: FmuModel>(
             }
             match inst.model.do_step(now, h) {
                 Ok(()) => {
+                    if let Some(bad) = inst.first_non_finite_output() {
+                        let message = format!(
+                            "fmi2DoStep from t = {now:.17e} with step {h:e}: output {} became {} (the step is too large for this model, or its inputs are out of range)",
+                            inst.vars[bad].name,
+                            inst.real_value(bad)
+                        );
+                        inst.state = State::Error;
+                        return inst.fail(fmi2Status::fmi2Error, &message);
+                    }
                     inst.clock.advance(h);
                     fmi2Status::fmi2OK
                 }

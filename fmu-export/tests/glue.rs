@@ -58,6 +58,9 @@ impl FmuModel for Probe {
             return Err(ModelError::Discard("u < 0".into()));
         }
         self.y += self.gain * self.u * step;
+        if self.u > 1e300 {
+            self.y = f64::INFINITY;
+        }
         self.count += 1;
         Ok(())
     }
@@ -352,4 +355,14 @@ fn strings_and_booleans_round_trip() {
         assert_eq!(glue::get_boolean::<Probe>(h.c, &0, 1, &mut b), OK);
         assert_eq!(b, fmi2True);
     }
+}
+
+#[test]
+fn a_non_finite_output_is_an_error_not_a_result() {
+    let h = Host::initialized();
+    assert_eq!(h.set(U, 1e301), OK);
+    assert_eq!(h.step(0.0, 0.1), ERR);
+    assert_eq!(h.step(0.0, 0.1), ERR, "the instance is in the Error state");
+    let mut x = 0.0;
+    assert_eq!(unsafe { glue::get_real::<Probe>(h.c, &Y, 1, &mut x) }, OK, "values stay readable for diagnosis");
 }

@@ -384,7 +384,7 @@ pub fn regenerate_units(
         let names: Vec<String> = requested.iter().map(|e| e.element.clone()).collect();
         let out = out_dir.join("fmus").join(format!("{}.fmu", unit.name));
         let mut refused = Vec::new();
-        let removed = match regenerate_fmu(&unit.fmu, &names, None, &out) {
+        let removed = match regenerate_fmu(&unit.fmu, &names, step, &out) {
             Ok(r) => r.removed,
             Err(RegenerateError::IllPosed { message, .. }) => {
                 let mut accepted: Vec<String> = Vec::new();
@@ -417,7 +417,7 @@ pub fn regenerate_units(
                     });
                     continue;
                 }
-                regenerate_fmu(&unit.fmu, &accepted, None, &out)?.removed
+                regenerate_fmu(&unit.fmu, &accepted, step, &out)?.removed
             }
             Err(e) => return Err(e.into()),
         };
@@ -557,7 +557,10 @@ pub struct StableStep {
 }
 
 /// Finds the largest ladder step at which the system runs without failure or NaN and its
-/// outputs of interest stay within `tolerance` normalised RMS of `reference`.
+/// outputs of interest stay within `tolerance` normalised RMS of `reference`: a
+/// stability test (a blow-up, a unit's refusal or a limit cycle fails it), not an accuracy
+/// test — accuracy is reported separately. The ladder is climbed from the smallest step;
+/// the first failure after a success ends the search.
 pub fn largest_stable_step(
     scenario: &Scenario,
     base: &RunSettings,
@@ -580,7 +583,7 @@ pub fn largest_stable_step(
                 match cmp.worst_nrms() {
                     Some(e) if e <= tolerance => {
                         best = Some((h, settings.step.unwrap_or(h)));
-                        "ok".to_string()
+                        format!("ok (worst NRMS {e:.2e})")
                     }
                     Some(e) => format!("normalised RMS error {e:.3e} > {tolerance:e}"),
                     None => "outputs of interest not comparable (non-finite)".to_string(),
@@ -588,7 +591,7 @@ pub fn largest_stable_step(
             }
             Err(e) => format!("failed: {}", first_line(&e.to_string())),
         };
-        let stop = outcome != "ok" && best.is_some();
+        let stop = !outcome.starts_with("ok") && best.is_some();
         tried.push((h, outcome));
         if stop {
             break;

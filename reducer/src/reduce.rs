@@ -305,7 +305,7 @@ pub fn reduce(
         (sel.clone(), Vec::new(), sel.into_iter().collect())
     };
 
-    let units = pipeline::regenerate_units(&scenario, &ranking, &selected, out)?;
+    let mut units = pipeline::regenerate_units(&scenario, &ranking, &selected, None, out)?;
     let reduced_system = pipeline::write_reduced_system(&scenario, &units, out)?;
     let fmus = pipeline::fmu_map(&units);
     let (evaluation, reduced) = pipeline::evaluate(&scenario, &options.settings, &fmus, &full)?;
@@ -373,6 +373,14 @@ pub fn reduce(
             full_real_time_factor: simulated / tf,
             reduced_real_time_factor: simulated / tr,
         });
+        // The regenerated FMUs suggest the step their reduced dynamics allow.
+        units = pipeline::regenerate_units(
+            &scenario,
+            &ranking,
+            &selected,
+            Some(sr.communication_step),
+            out,
+        )?;
         Some((sf, sr))
     } else {
         None
@@ -433,7 +441,7 @@ fn auto_search(
     for e in ranking.elements.iter().rev().filter(|e| e.removable) {
         let mut trial = accepted.clone();
         trial.insert(e.element.clone());
-        let units = pipeline::regenerate_units(scenario, ranking, &trial, scratch.path())?;
+        let units = pipeline::regenerate_units(scenario, ranking, &trial, None, scratch.path())?;
         let realized: BTreeSet<String> = units
             .iter()
             .flat_map(|u| u.removed.iter().cloned())

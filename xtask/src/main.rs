@@ -37,6 +37,8 @@ fn models() -> Vec<ModelCrate> {
         model!("two-mass", two_mass),
         model!("engine", engine),
         model!("driver", driver),
+        model!("drivetrain", drivetrain),
+        model!("vehicle-pitch", vehicle_pitch),
     ]
 }
 
