@@ -127,6 +127,11 @@ pub fn interface_of(md: &ModelDescription) -> UnitInterface {
             .as_ref()
             .and_then(|c| c.can_get_and_set_fmu_state)
             .unwrap_or(false),
+        can_vary_step: md
+            .co_simulation
+            .as_ref()
+            .and_then(|c| c.can_handle_variable_communication_step_size)
+            .unwrap_or(false),
     }
 }
 

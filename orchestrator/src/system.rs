@@ -602,6 +602,16 @@ impl System {
             }
         }
 
+        if ex.variable_step.is_some() {
+            for u in units.iter().flatten() {
+                if !u.iface.can_vary_step {
+                    problems.push(format!(
+                        "unit '{}' cannot change its communication step (canHandleVariableCommunicationStepSize is not true); remove [experiment.variable_step]",
+                        u.name
+                    ));
+                }
+            }
+        }
         if !problems.is_empty() {
             return Err(LoadError::Invalid {
                 origin: origin.to_string(),

@@ -181,6 +181,7 @@ impl Unit for TableUnit {
                 .collect(),
             ports: Vec::new(),
             can_save_state: true,
+            can_vary_step: true,
         }
     }
     fn setup_experiment(

@@ -72,6 +72,7 @@ impl Unit for Inertia {
             ],
             ports: vec![port("shaft", "torque", "speed", PortInput::Effort, false)],
             can_save_state: true,
+            can_vary_step: true,
         }
     }
     fn setup_experiment(
@@ -184,6 +185,7 @@ impl Unit for SpringInertia {
             ],
             ports: vec![port("shaft", "torque", "speed_in", PortInput::Flow, true)],
             can_save_state: true,
+            can_vary_step: true,
         }
     }
     fn setup_experiment(
@@ -312,6 +314,7 @@ impl Unit for Gain {
             ],
             ports: Vec::new(),
             can_save_state: true,
+            can_vary_step: true,
         }
     }
     trivial_lifecycle!();
@@ -385,6 +388,7 @@ impl Unit for Integrator {
             ],
             ports: Vec::new(),
             can_save_state: true,
+            can_vary_step: true,
         }
     }
     trivial_lifecycle!();
@@ -452,6 +456,7 @@ impl Unit for Clock {
             variables: vec![VariableInfo::real("y", 0, Causality::Output, "s", None)],
             ports: Vec::new(),
             can_save_state: false,
+            can_vary_step: true,
         }
     }
     fn setup_experiment(
@@ -524,6 +529,7 @@ impl Unit for Failing {
             ],
             ports: Vec::new(),
             can_save_state: false,
+            can_vary_step: true,
         }
     }
     trivial_lifecycle!();

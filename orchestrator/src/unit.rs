@@ -156,6 +156,9 @@ pub struct UnitInterface {
     pub ports: Vec<PowerPort>,
     /// Whether `save_state`/`restore_state` work (FMI `canGetAndSetFMUstate`).
     pub can_save_state: bool,
+    /// Whether the step may change between calls (FMI
+    /// `canHandleVariableCommunicationStepSize`); needed for a variable step.
+    pub can_vary_step: bool,
 }
 
 /// Status class of a failed unit call.

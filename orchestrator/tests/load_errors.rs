@@ -187,6 +187,23 @@ fn bad_experiment_names_and_values() {
         m.contains("record: pattern 'Q.*' matches no variable"),
         "{m}"
     );
+    let vs = "[experiment.variable_step]\nmin_step = 1e-4\nmax_step = 1e-2\n";
+    let m = problems(&format!(
+        "{}[[units]]\nname = \"F\"\nfmu = \"fixedstep\"\n",
+        BASE.replace("step = 0.1\n", &format!("step = 0.1\n{vs}"))
+    ));
+    assert!(
+        m.contains("unit 'F' cannot change its communication step"),
+        "{m}"
+    );
+    let m = problems(&BASE.replace(
+        "step = 0.1\n",
+        "step = 0.1\n[experiment.variable_step]\nmin_step = 1e-2\nmax_step = 1e-3\n",
+    ));
+    assert!(
+        m.contains("need 0 < min_step <= max_step (got min_step = 0.01, max_step = 0.001)"),
+        "{m}"
+    );
     // Several problems are listed together.
     let m = problems(&with(
         "[[connections]]\nfrom = \"Bb.torque\"\nto = \"Aa.torque\"\n",

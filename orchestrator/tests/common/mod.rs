@@ -16,6 +16,7 @@ pub fn memory_loader(spec: &UnitSpec, _path: &Path) -> Result<Box<dyn Unit>, Uni
         "gain" => Box::new(Gain::new(&spec.name, 1.0, 0.0)),
         "integrator" => Box::new(Integrator::new(&spec.name, 0.0)),
         "clock" => Box::new(Clock::new(&spec.name)),
+        "fixedstep" => Box::new(FixedStepGain(Gain::new(&spec.name, 1.0, 0.0))),
         f if f.starts_with("failing@") => {
             Box::new(Failing::new(&spec.name, f[8..].parse().unwrap()))
         }
@@ -76,4 +77,42 @@ pub fn two_inertias_exact(t: f64) -> (f64, f64) {
     let w1 = w0 - k * w0 / (j1 * om2) * (1.0 - (om * t).cos());
     let w2 = (j1 * w0 - j1 * w1) / j2;
     (w1, w2)
+}
+
+/// A gain that declares it cannot vary its step.
+pub struct FixedStepGain(pub Gain);
+
+impl Unit for FixedStepGain {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn interface(&self) -> orchestrator::UnitInterface {
+        orchestrator::UnitInterface {
+            can_vary_step: false,
+            ..self.0.interface()
+        }
+    }
+    fn setup_experiment(
+        &mut self,
+        a: f64,
+        b: Option<f64>,
+        c: Option<f64>,
+    ) -> Result<(), UnitError> {
+        self.0.setup_experiment(a, b, c)
+    }
+    fn enter_initialization(&mut self) -> Result<(), UnitError> {
+        self.0.enter_initialization()
+    }
+    fn exit_initialization(&mut self) -> Result<(), UnitError> {
+        self.0.exit_initialization()
+    }
+    fn set_real(&mut self, vrs: &[u32], v: &[f64]) -> Result<(), UnitError> {
+        self.0.set_real(vrs, v)
+    }
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), UnitError> {
+        self.0.get_real(vrs, out)
+    }
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
+        self.0.do_step(t, h)
+    }
 }
