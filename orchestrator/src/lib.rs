@@ -48,7 +48,9 @@
 //!   `exitInitializationMode`.
 //! - Gauss–Seidel (default; order from the connection graph, tables last, or
 //!   `experiment.order`) or Jacobi (every unit steps from the outputs at `t`; optionally
-//!   in `experiment.threads` threads). Multi-rate: `step_multiple` per unit.
+//!   in `experiment.threads` threads: persistent workers, units handed over by pointer
+//!   through bounded channels, results identical to serial). Multi-rate:
+//!   `step_multiple` per unit.
 //! - Fixed step, or an ECCO-style variable step driven by the energy residual of the
 //!   bonds, with min/max step, no rollback needed; with `rollback = true` and every unit
 //!   able to save its state, a step whose residual exceeds the tolerance is redone smaller.
@@ -57,7 +59,9 @@
 //!   is the trapezoid of its power at the start and the end of the step. Side b's energy
 //!   is what the bond transferred; a + b is the residual (ideally 0).
 //! - The stepping loop allocates nothing (tested with a counting allocator, fixed step,
-//!   serial): buffers are sized at build time and results are preallocated.
+//!   Gauss–Seidel, Jacobi and threaded Jacobi): buffers are sized at build time and
+//!   results are preallocated. Each unit's `doStep` is timed (two clock reads per unit and
+//!   step) unless [`RunOptions::no_unit_timing`].
 //!
 //! # Units
 //!
