@@ -363,6 +363,7 @@ pub fn regenerate_units(
     scenario: &Scenario,
     ranking: &Ranking,
     selected: &BTreeSet<String>,
+    step: Option<f64>,
     out_dir: &Path,
 ) -> Result<Vec<UnitReduction>, ReduceError> {
     let mut result = Vec::new();
