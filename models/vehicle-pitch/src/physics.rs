@@ -171,6 +171,12 @@ pub struct Config {
     slip_slot: [Option<usize>; 2],
     /// Whether `n` is the identity (nothing rigidised): the maps are skipped.
     n_identity: bool,
+    /// Response of the kept accelerations to the drive torque (per N.m): the drive
+    /// torque enters the equations only linearly, through this column, unless a massless
+    /// wheel or a rigid tyre (load loop) makes it nonlinear.
+    drive_response: [f64; NP],
+    /// Whether an evaluation can be updated for a new drive torque by `drive_response`.
+    drive_linear: bool,
     /// Number of continuous states.
     pub n_states: usize,
 }
@@ -528,6 +534,8 @@ impl Config {
             vel_slot,
             slip_slot,
             n_identity: (0..NP).all(|i| (0..NP).all(|j| n[i][j] == if i == j { 1.0 } else { 0.0 })),
+            drive_response: mat_vec(&minv, &n[WR]),
+            drive_linear: !massless_wheel.iter().any(|&b| b) && !rigid_tire.iter().any(|&b| b),
             n_states: next,
         })
     }
@@ -646,6 +654,13 @@ pub struct Sim {
     pub residual_energy: f64,
     /// Evaluation at the current state (outputs).
     pub out: Eval,
+    /// Inputs of that evaluation.
+    pub out_inputs: Inputs,
+    /// State of that evaluation (bit pattern compared before reusing it).
+    out_state: [f64; N_MAX],
+    /// Reuse the output evaluation as the first stage of the next step when only the
+    /// drive torque changed (it enters linearly); exact up to rounding. On by default.
+    pub reuse_first_stage: bool,
 }
 
 impl Sim {
@@ -690,8 +705,11 @@ impl Sim {
             power_residual: 0.0,
             residual_energy: 0.0,
             out: Eval::default(),
+            out_inputs: *inputs,
+            out_state: s,
+            reuse_first_stage: true,
         };
-        sim.out = sim.evaluate(&sim.s, inputs);
+        sim.refresh_outputs(inputs);
         // Storage elements start at rest in equilibrium (d(E)/dt = 0 up to the first step).
         for (m, p) in sim.meters.iter_mut().zip(sim.out.dissipation) {
             m.reset_power(p);
@@ -765,7 +783,7 @@ impl Sim {
         match self.cfg.pos_slot.get(j).copied().flatten() {
             Some(k) => {
                 self.s[k] = value;
-                self.out = self.evaluate(&self.s, inputs);
+                self.refresh_outputs(inputs);
                 true
             }
             None => false,
@@ -1099,7 +1117,7 @@ impl Sim {
                     fz[i] = new;
                 }
             }
-            if change <= 1e-6 * (der.f_tire0[0] + der.f_tire0[1]) {
+            if change <= 1e-5 * (der.f_tire0[0] + der.f_tire0[1]) {
                 break;
             }
         }
@@ -1227,8 +1245,41 @@ impl Sim {
         for _ in 0..n_sub {
             self.internal_step(&inp)?;
         }
-        self.out = self.evaluate(&self.s, &inp);
+        self.refresh_outputs(&inp);
         Ok(())
+    }
+
+    fn refresh_outputs(&mut self, inp: &Inputs) {
+        self.out = self.evaluate(&self.s, inp);
+        self.out_inputs = *inp;
+        self.out_state = self.s;
+    }
+
+    /// The evaluation at `x` with `inp`: the output evaluation updated for the new drive
+    /// torque when that is exact (same state, brake and slope; drive torque linear),
+    /// else a fresh one.
+    fn first_stage(&self, x: &[f64; N_MAX], inp: &Inputs) -> Eval {
+        let same_state = x
+            .iter()
+            .zip(&self.out_state)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        let same_rest = inp.brake.to_bits() == self.out_inputs.brake.to_bits()
+            && inp.slope.to_bits() == self.out_inputs.slope.to_bits();
+        if !(self.reuse_first_stage && self.cfg.drive_linear && same_state && same_rest) {
+            return self.evaluate(x, inp);
+        }
+        let mut ev = self.out;
+        let delta = inp.drive_torque - self.out_inputs.drive_torque;
+        if delta != 0.0 {
+            for j in 0..NP {
+                if let Some(k) = self.cfg.vel_slot[j] {
+                    ev.ds[k] += self.cfg.drive_response[j] * delta;
+                }
+            }
+            ev.acceleration += self.cfg.physical(&self.cfg.drive_response)[V] * delta;
+            ev.port_power = inp.drive_torque * ev.p[WR];
+        }
+        ev
     }
 
     fn internal_step(&mut self, inp: &Inputs) -> Result<(), String> {
@@ -1246,7 +1297,11 @@ impl Sim {
         let n = self.cfg.n_states;
         let this = &*self;
         self.integrator.step(n, this.t, &mut s, h, |_, x, dx| {
-            let ev = this.evaluate(x, inp);
+            let ev = if stage == 0 {
+                this.first_stage(x, inp)
+            } else {
+                this.evaluate(x, inp)
+            };
             *dx = ev.ds;
             let wgt = weights[stage.min(weights.len() - 1)];
             for (a, b) in diss.iter_mut().zip(ev.dissipation) {

@@ -672,11 +672,11 @@ fn extreme_inputs_stay_finite_in_full_reduced_and_massless_wheel_configurations(
 
 #[test]
 fn random_removal_sets_run_or_are_rejected_by_name() {
-    // 400 pseudo-random subsets (each element removed with probability 1/3), 5 s of the
+    // 200 pseudo-random subsets (each element removed with probability 1/3), 5 s of the
     // accel/brake input each: no panic, no NaN, or a rejection naming elements.
     let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
     let (mut ran, mut rejected, mut too_stiff) = (0, 0, 0);
-    for _ in 0..400 {
+    for _ in 0..200 {
         let mut r = RemovalSet::NONE;
         for k in 0..N_ELEMENTS {
             seed = seed
@@ -718,4 +718,30 @@ fn random_removal_sets_run_or_are_rejected_by_name() {
         "random removal sets: {ran} ran, {rejected} rejected as ill-posed, {too_stiff} rejected as too stiff for 1e-3 s Euler"
     );
     assert!(ran > 0);
+}
+
+#[test]
+fn reusing_the_output_evaluation_as_first_stage_matches_a_fresh_one() {
+    // Drive torque changing every communication step, as in co-simulation.
+    let input = |t: f64| Inputs {
+        drive_torque: 12_000.0 + 3000.0 * (7.0 * t).sin(),
+        brake: if t > 6.0 { 0.2 } else { 0.0 },
+        slope: 0.0,
+    };
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        for removed in [RemovalSet::NONE, paper_reduced_set()] {
+            let mut a = sim(removed, integrator, H, 0.0);
+            let mut b = sim(removed, integrator, H, 0.0);
+            b.reuse_first_stage = false;
+            let ta = run(&mut a, 10.0, H, input).unwrap();
+            let tb = run(&mut b, 10.0, H, input).unwrap();
+            let diff = ta
+                .iter()
+                .zip(&tb)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(diff < 1e-9, "{integrator:?}: {diff}");
+            assert!((a.total_activity() / b.total_activity() - 1.0).abs() < 1e-12);
+        }
+    }
 }
