@@ -241,3 +241,29 @@ fn clone_and_serde_continue_bit_identically() {
     assert_eq!(w1.to_bits(), w2.to_bits());
     assert_eq!(w1.to_bits(), w3.to_bits());
 }
+
+#[test]
+fn coasting_overrun_brakes_with_the_vecto_reference_torque() {
+    // 4th gear, turbine 1.5 × pump speed: the wheel drives the engine.
+    let mut s = sim(&[], Integrator::Rk4, H_RK4);
+    s.params.initial_gear = 4;
+    let wp = 800.0 * RPM;
+    let s = hold(s, wp, 1.5 * wp / 4.44, 0.0, 3.0).unwrap();
+    assert_eq!(s.shift.gear, 4);
+    // T = −M'(SR')·(n_t/1000 rpm)², M'(SR') = M(1/SR')·SR'², interpolated between the
+    // VECTO points 1.375 (136 N·m) and 2.2 (529 N·m) at SR' = 1/1.5.
+    let (a, b) = (1.0 / 2.2, 1.0 / 1.375);
+    let (ma, mb) = (529.0 * a * a, 136.0 * b * b);
+    let m = mb + (ma - mb) * (b - 1.0 / 1.5) / (b - a);
+    let expected = -m * 1.2f64.powi(2);
+    let coupling = s.out.pump_torque - s.params.t_charging;
+    assert!(
+        (coupling - expected).abs() < 0.01 * expected.abs(),
+        "{coupling} vs {expected}"
+    );
+    assert!(
+        (s.out.turbine_torque - coupling).abs() < 1e-9,
+        "TR = 1 in overrun"
+    );
+    assert!(s.out.drive_torque < 0.0 && s.meters[idx::FLUID_COUPLING].power > 0.0);
+}

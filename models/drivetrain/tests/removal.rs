@@ -26,8 +26,9 @@ fn initialized(removed: &[usize]) -> Result<drivetrain::physics::Sim, String> {
     }
 }
 
-/// (states, internal step, final wheel speed) of a run, or the rejection.
-type Outcome = Result<(usize, f64, f64), String>;
+/// (states, internal step, final wheel speed, energy-balance error / activity) of a
+/// run, or the rejection.
+type Outcome = Result<(usize, f64, f64, f64), String>;
 
 #[test]
 fn every_single_removal_runs_20_s_or_is_rejected_naming_the_element() {
@@ -44,7 +45,13 @@ fn every_single_removal_runs_20_s_or_is_rejected_naming_the_element() {
                                 let h = s.internal_step;
                                 let n = s.n_states();
                                 let run = wot_run(s, 2600.0, 20.0)?;
-                                Ok((n, h, *run.wheel_speed.last().unwrap()))
+                                let f = run.final_sim.as_ref().unwrap();
+                                let balance = f.energy_in
+                                    - f.energy_out
+                                    - f.energy_dissipated
+                                    - f.out.stored_energy;
+                                let rel = balance.abs() / f.total_activity();
+                                Ok((n, h, *run.wheel_speed.last().unwrap(), rel))
                             });
                             (i, r)
                         })
@@ -61,7 +68,11 @@ fn every_single_removal_runs_20_s_or_is_rejected_naming_the_element() {
     for (i, r) in results {
         let name = ELEMENTS[i].name;
         match r {
-            Ok((n, h, w)) => {
+            Ok((n, h, w, balance)) => {
+                assert!(
+                    balance < 0.005,
+                    "{name}: energy balance error {balance} of the activity"
+                );
                 assert!(
                     w.is_finite() && w > 30.0,
                     "{name}: wheel speed {w} after 20 s"
@@ -74,7 +85,7 @@ fn every_single_removal_runs_20_s_or_is_rejected_naming_the_element() {
                         )
                 );
                 println!(
-                    "{name:40} runs: n_states {n}, internal step {h:.3e} s, wheel {w:.2} rad/s"
+                    "{name:40} runs: n_states {n}, internal step {h:.3e} s, wheel {w:.2} rad/s, balance {balance:.1e}"
                 );
             }
             Err(e) => {
