@@ -699,6 +699,9 @@ pub struct Sim {
     /// Integral of |power_residual| (J).
     pub residual_activity: f64,
     solver_failure: bool,
+    /// Reject an internal step above the linearised stability limit at initialization
+    /// (default true; tests switch it off to confirm the limit by simulation).
+    pub check_stability: bool,
 }
 
 /// Outputs after the latest step.
@@ -753,6 +756,7 @@ impl Sim {
             energy_dissipated: 0.0,
             residual_activity: 0.0,
             solver_failure: false,
+            check_stability: true,
         }
     }
 
@@ -803,7 +807,7 @@ impl Sim {
         self.residual_activity = 0.0;
         self.solver_failure = false;
         let stable = self.stable_step()?;
-        if self.internal_step > stable.step {
+        if self.check_stability && self.internal_step > stable.step {
             return Err(format!(
                 "internal_step {:e} s is above the stable step {:.3e} s of {:?} for this configuration ({}); \
                  choose internal_step <= {:.3e} s",

@@ -267,3 +267,21 @@ fn coasting_overrun_brakes_with_the_vecto_reference_torque() {
     );
     assert!(s.out.drive_torque < 0.0 && s.meters[idx::FLUID_COUPLING].power > 0.0);
 }
+
+#[test]
+fn linearised_stability_limit_is_confirmed_by_simulation() {
+    // RK4 limit 8.8e-4 s (propshaft mode): 5e-4 (the default) stays bounded over a WOT
+    // launch, 1e-3 (above the limit) diverges; Euler: 2.5e-5 bounded, 5e-5 diverges.
+    let outcome = |integrator, h: f64| {
+        let mut s = sim(&[], integrator, h);
+        s.check_stability = false;
+        match wot_run(s, 2600.0, 1.0) {
+            Ok(run) => run.drive_torque.iter().all(|t| t.abs() < 1e5),
+            Err(_) => false,
+        }
+    };
+    assert!(outcome(Integrator::Rk4, 5e-4));
+    assert!(!outcome(Integrator::Rk4, 1e-3));
+    assert!(outcome(Integrator::Euler, 2.5e-5));
+    assert!(!outcome(Integrator::Euler, 5e-5));
+}
