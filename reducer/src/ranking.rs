@@ -36,6 +36,7 @@ pub struct RankedElement {
     /// Domain.
     pub domain: String,
     /// Activity (J).
+    #[serde(rename = "activity_J")]
     pub activity_j: f64,
     /// Activity index (% of total activity).
     pub activity_index: f64,

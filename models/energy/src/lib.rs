@@ -92,7 +92,10 @@ impl ActivityMeter {
     /// recorded value to `power`; the interval is split at a zero crossing so that the
     /// integral of |P| is exact for a linear P.
     pub fn record(&mut self, power: f64, h: f64) {
-        self.activity += abs_trapezoid(self.power, power, h);
+        // Built with `no-activity` only to measure what the bookkeeping costs.
+        if cfg!(not(feature = "no-activity")) {
+            self.activity += abs_trapezoid(self.power, power, h);
+        }
         self.power = power;
     }
 
