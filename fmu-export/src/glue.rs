@@ -576,7 +576,9 @@ pub unsafe fn instantiate<M: FmuModel>(
             list.push(i);
         }
         let real_outputs = (0..vars.len())
-            .filter(|&i| vars[i].role == Role::Output && matches!(vars[i].accessor, Accessor::Real(..)))
+            .filter(|&i| {
+                vars[i].role == Role::Output && matches!(vars[i].accessor, Accessor::Real(..))
+            })
             .collect();
         // SAFETY: checked non-null above; valid per the contract.
         let f = unsafe { &*functions };
@@ -994,7 +996,10 @@ impl<M: FmuModel> Instance<M> {
     }
 
     fn first_non_finite_output(&self) -> Option<usize> {
-        self.real_outputs.iter().copied().find(|&i| !self.real_value(i).is_finite())
+        self.real_outputs
+            .iter()
+            .copied()
+            .find(|&i| !self.real_value(i).is_finite())
     }
 
     fn snapshot(&self) -> Snapshot<M> {

@@ -364,5 +364,9 @@ fn a_non_finite_output_is_an_error_not_a_result() {
     assert_eq!(h.step(0.0, 0.1), ERR);
     assert_eq!(h.step(0.0, 0.1), ERR, "the instance is in the Error state");
     let mut x = 0.0;
-    assert_eq!(unsafe { glue::get_real::<Probe>(h.c, &Y, 1, &mut x) }, OK, "values stay readable for diagnosis");
+    assert_eq!(
+        unsafe { glue::get_real::<Probe>(h.c, &Y, 1, &mut x) },
+        OK,
+        "values stay readable for diagnosis"
+    );
 }

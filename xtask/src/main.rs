@@ -168,7 +168,139 @@ fn test(extra: &[String]) -> Result<()> {
     Ok(())
 }
 
+/// Builds the `proper` binary in release mode; returns its path.
+fn proper_binary(root: &Path) -> Result<PathBuf> {
+    run(cargo()
+        .current_dir(root)
+        .args(["build", "--release", "--quiet", "-p", "proper-cli"]))?;
+    Ok(target_dir(root).join("release").join("proper"))
+}
+
+/// The main job: the class VI truck co-simulated, ranked, reduced, compared, reported.
+fn truck() -> Result<()> {
+    let root = workspace_root();
+    fmus()?;
+    let proper = proper_binary(&root)?;
+    let system = root.join("systems/class6-truck/system.toml");
+    let out = target_dir(&root).join("class6-truck");
+    let full = out.join("full");
+    run(Command::new(&proper)
+        .arg("run")
+        .arg(&system)
+        .arg("--out")
+        .arg(&full))?;
+    for (file, vars) in [
+        ("speed-gear.png", ["VehiclePitch.speed", "Drivetrain.gear"]),
+        ("engine-speed-torque.png", ["Engine.speed", "Engine.torque"]),
+    ] {
+        let mut plot = Command::new(&proper);
+        plot.arg("plot")
+            .arg(full.join("results.csv"))
+            .args(["-y", vars[0], "-y", vars[1], "--force", "--out"])
+            .arg(full.join(file));
+        run(&mut plot)?;
+    }
+    let reduced = out.join("reduced");
+    run(Command::new(&proper)
+        .arg("reduce")
+        .arg(&system)
+        .args(["--keep", "99.22", "--expect-kept"])
+        .arg(root.join("systems/class6-truck/paper-kept.txt"))
+        .arg("--out")
+        .arg(&reduced))?;
+    println!("full run and figures: {}", full.display());
+    println!("report: {}", reduced.join("report.md").display());
+    Ok(())
+}
+
+/// Wall time (s) of one `proper run` from its summary.json.
+fn timed_run(proper: &Path, system: &Path, extra: &[String], out: &Path) -> Result<f64> {
+    run(Command::new(proper)
+        .arg("run")
+        .arg(system)
+        .arg("--quiet")
+        .args(extra)
+        .arg("--force")
+        .arg("--out")
+        .arg(out))?;
+    let summary = std::fs::read_to_string(out.join("summary.json"))?;
+    let key = "\"wall_time_s\":";
+    let at = summary
+        .find(key)
+        .context("summary.json has no wall_time_s")?
+        + key.len();
+    let value: String = summary[at..]
+        .chars()
+        .skip_while(|c| c.is_whitespace())
+        .take_while(|c| !matches!(c, ',' | '\n' | '}'))
+        .collect();
+    Ok(value.trim().parse()?)
+}
+
+/// Benchmarks: the truck's real-time factor, and what activity bookkeeping costs
+/// (FMUs built with and without it, run side by side; fastest of several rounds).
+fn bench() -> Result<()> {
+    let root = workspace_root();
+    fmus()?;
+    let proper = proper_binary(&root)?;
+    let bench_target = target_dir(&root).join("bench-no-activity");
+    let truck = ["engine", "drivetrain", "vehicle-pitch", "driver"];
+    let mut build = cargo();
+    build
+        .current_dir(&root)
+        .args(["build", "--release", "--quiet", "--target-dir"])
+        .arg(&bench_target);
+    let mut features = vec!["energy/no-activity".to_string()];
+    for p in truck {
+        build.args(["-p", p]);
+        features.push(format!("{p}/export"));
+    }
+    run(build.args(["--features", &features.join(",")]))?;
+    let mut overrides = Vec::new();
+    for m in models().iter().filter(|m| truck.contains(&m.package)) {
+        let library = bench_target
+            .join("release")
+            .join(format!("lib{}.so", m.library));
+        let fmu = bench_target
+            .join("fmus")
+            .join(format!("{}.fmu", m.identifier));
+        std::fs::create_dir_all(fmu.parent().expect("has a parent"))?;
+        (m.contents)(&library)
+            .and_then(|c| c.write(&fmu))
+            .with_context(|| format!("packaging {}", fmu.display()))?;
+        overrides.extend([
+            "--fmu".to_string(),
+            format!("{}={}", m.identifier, fmu.display()),
+        ]);
+    }
+    let system = root.join("systems/class6-truck/system.toml");
+    let scratch = bench_target.join("runs");
+    let (mut with, mut without) = (f64::INFINITY, f64::INFINITY);
+    let rounds = 5;
+    for _ in 0..rounds {
+        with = with.min(timed_run(&proper, &system, &[], &scratch.join("with"))?);
+        without = without.min(timed_run(
+            &proper,
+            &system,
+            &overrides,
+            &scratch.join("without"),
+        )?);
+    }
+    println!("class VI truck, 100 s cycle, step 1e-3 s, fastest of {rounds} runs side by side:");
+    println!(
+        "  full model: {with:.3} s wall -> real-time factor {:.0}",
+        100.0 / with
+    );
+    println!(
+        "  without activity bookkeeping: {without:.3} s -> bookkeeping costs {:+.1} %",
+        100.0 * (with - without) / without
+    );
+    Ok(())
+}
+
 const USAGE: &str = "usage:
+  cargo xtask truck    main job: class VI truck co-simulated, ranked, reduced, compared -> target/class6-truck/
+  cargo xtask bench    truck real-time factor and activity-bookkeeping cost, measured side by side
   cargo xtask fmus     build and package every model into target/fmus/
   cargo xtask venv     create target/venv with the pinned Python test tools (fmpy, pythonfmu)
   cargo xtask test     the whole suite: FMUs, venv, cargo test --workspace, fmt --check, clippy -D warnings";
@@ -179,6 +311,8 @@ fn main() -> Result<()> {
         Some("fmus") => fmus().map(|_| ()),
         Some("venv") => venv(&workspace_root()).map(|p| println!("{}", p.display())),
         Some("test") => test(&args[1..]),
+        Some("truck") => truck(),
+        Some("bench") => bench(),
         _ => {
             eprintln!("{USAGE}");
             std::process::exit(2);
