@@ -316,3 +316,49 @@ fn bad_inputs_give_errors_not_nan_or_hangs() {
     s.initialize(0.0).unwrap();
     assert!(s.step(COMM_STEP).unwrap_err().contains("integer multiple"));
 }
+
+/// Random removal sets of 2..6 elements (fixed seed): each runs a 2 s WOT launch with a
+/// closed energy balance, or is rejected with a message naming one of its elements.
+#[test]
+fn random_multi_element_removals_run_or_are_rejected_by_name() {
+    let mut seed: u64 = 0x5eed_d71e;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 33) as usize
+    };
+    let (mut ran, mut rejected) = (0, 0);
+    for _ in 0..30 {
+        let k = 2 + next() % 5;
+        let mut set: Vec<usize> = Vec::new();
+        while set.len() < k {
+            let i = next() % N_ELEMENTS;
+            if !set.contains(&i) {
+                set.push(i);
+            }
+        }
+        let names = names(&set);
+        match initialized(&set) {
+            Ok(s) => {
+                let run = wot_run(s, 2600.0, 2.0).unwrap_or_else(|e| panic!("{names:?}: {e}"));
+                let f = run.final_sim.unwrap();
+                let balance =
+                    f.energy_in - f.energy_out - f.energy_dissipated - f.out.stored_energy;
+                assert!(
+                    balance.abs() < 0.005 * f.total_activity(),
+                    "{names:?}: balance {balance}"
+                );
+                assert!(run.wheel_speed.last().unwrap().is_finite());
+                ran += 1;
+            }
+            Err(e) => {
+                assert!(names.iter().any(|n| e.contains(n)), "{names:?}: {e}");
+                println!("rejected {names:?}: {e}");
+                rejected += 1;
+            }
+        }
+    }
+    println!("{ran} ran, {rejected} rejected");
+    assert!(ran > 10);
+}
