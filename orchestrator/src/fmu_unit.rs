@@ -207,7 +207,10 @@ impl Unit for FmuUnit {
         self.instance.set_string(vrs, values).map_err(convert)
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
-        self.instance.do_step(t, h, true).map_err(convert)
+        // With a saved state the master may roll back to it: then the FMU must not assume
+        // it never returns to an earlier time (noSetFMUStatePriorToCurrentPoint = false).
+        let no_set_prior = self.saved.is_none();
+        self.instance.do_step(t, h, no_set_prior).map_err(convert)
     }
     fn save_state(&mut self) -> Result<(), UnitError> {
         self.saved = Some(self.instance.get_state().map_err(convert)?);

@@ -160,6 +160,10 @@ pub struct VariableStepSpec {
     /// Reject and redo too large steps when every unit can save and restore its state.
     #[serde(default = "yes")]
     pub rollback: bool,
+    /// Every step is a whole multiple of this (s), for units whose step must be a multiple
+    /// of their internal step; `min_step` and `max_step` should be multiples of it too.
+    #[serde(default)]
+    pub quantum: Option<f64>,
 }
 
 fn rtol_default() -> f64 {

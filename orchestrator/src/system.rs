@@ -282,6 +282,9 @@ impl System {
                     vs.min_step, vs.max_step
                 ));
             }
+            if vs.quantum.is_some_and(|q| !(q > 0.0 && q.is_finite())) {
+                problems.push("experiment.variable_step: quantum must be positive".into());
+            }
             if !(vs.rtol >= 0.0 && vs.atol >= 0.0 && vs.rtol + vs.atol > 0.0) {
                 problems.push(
                     "experiment.variable_step: rtol and atol must be >= 0 and not both 0".into(),
@@ -1977,6 +1980,17 @@ impl System {
                 }
             } else {
                 h
+            };
+            let h_step = match vs.quantum {
+                Some(q) => {
+                    let n = (h_step / q).round().max(1.0);
+                    if t + n * q >= run.stop - 0.5 * q {
+                        left
+                    } else {
+                        n * q
+                    }
+                }
+                None => h_step,
             };
             if rollback {
                 self.save_all(t)?;

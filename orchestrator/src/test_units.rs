@@ -5,7 +5,10 @@
 //! - [`Inertia`]: `J dω/dt = -load_torque`; port `shaft` (effort `torque` in, flow
 //!   `speed` out, power leaves the unit).
 //! - [`SpringInertia`]: a shaft spring driven at `speed_in` with an inertia behind it;
-//!   port `shaft` (flow `speed_in` in, effort `torque` out, power enters the unit).
+//!   port `shaft` (flow `speed_in` in, effort `torque` = the spring's load torque out,
+//!   power enters the unit) and port `drive` (the same with effort `reaction` = −torque,
+//!   the torque on the driving shaft, power sign flipped) for drivers such as the Rotor
+//!   FMU, whose torque input accelerates it.
 //! - [`Gain`]: `y = k u + c`, direct feed-through.
 //! - [`Integrator`]: `dy/dt = u`, no feed-through.
 //! - [`Clock`]: `y = t`.
@@ -149,7 +152,8 @@ pub struct SpringInertia {
 
 impl SpringInertia {
     /// vr 0 `speed_in` (input, rad/s), 1 `torque` (output, N.m), 2 `speed` (output, rad/s),
-    /// 3 `theta` (local, rad), 4 `energy` (output, J), 5 `k`, 6 `J` (parameters).
+    /// 3 `theta` (local, rad), 4 `energy` (output, J), 5 `k`, 6 `J` (parameters),
+    /// 7 `reaction` (output, N.m, = −torque).
     pub fn new(name: &str, k: f64, j: f64, substeps: u32) -> Self {
         SpringInertia {
             name: name.into(),
@@ -182,8 +186,12 @@ impl Unit for SpringInertia {
                 VariableInfo::real("energy", 4, Causality::Output, "J", None),
                 VariableInfo::real("k", 5, Causality::Parameter, "N.m/rad", Some(self.k)),
                 VariableInfo::real("J", 6, Causality::Parameter, "kg.m2", Some(self.j)),
+                VariableInfo::real("reaction", 7, Causality::Output, "N.m", None),
             ],
-            ports: vec![port("shaft", "torque", "speed_in", PortInput::Flow, true)],
+            ports: vec![
+                port("shaft", "torque", "speed_in", PortInput::Flow, true),
+                port("drive", "reaction", "speed_in", PortInput::Flow, false),
+            ],
             can_save_state: true,
             can_vary_step: true,
         }
@@ -227,6 +235,7 @@ impl Unit for SpringInertia {
                 }
                 5 => self.k,
                 6 => self.j,
+                7 => -self.k * self.theta,
                 _ => return Err(bad_vr(&self.name, vr)),
             };
         }

@@ -183,3 +183,76 @@ fn the_truck_system_file_parses_and_with_its_fmus_runs() {
             .all(|v| v.is_finite())
     );
 }
+
+/// The Rotor FMU (frictionless, spinning at 1 rad/s) bonded to an in-memory spring and
+/// inertia: energy is conserved up to what the bond books as residual, with fixed step
+/// and with the variable step rolling back real FMU states.
+#[test]
+fn rotor_fmu_bonded_to_an_in_memory_spring_conserves_energy() {
+    let Some(f) = fmus() else { return };
+    let text = |vs: &str| {
+        format!(
+            r#"
+[experiment]
+stop_time = 1.0
+step = 1e-3
+{vs}
+[[units]]
+name = "Rotor"
+fmu = "{f}/Rotor.fmu"
+parameters = {{ J = 1.0, b = 0.0, speed0 = 1.0, internal_step = 1e-4 }}
+[[units]]
+name = "S"
+fmu = "spring"
+[[bonds]]
+name = "shaft"
+a = "Rotor.shaft"
+b = "S.drive"
+[record]
+variables = ["Rotor.speed", "S.energy", "S.speed"]
+"#,
+            f = f.display()
+        )
+    };
+    let mut loader = |spec: &orchestrator::spec::UnitSpec,
+                      path: &Path|
+     -> Result<Box<dyn orchestrator::Unit>, orchestrator::UnitError> {
+        if spec.fmu.to_str() == Some("spring") {
+            Ok(Box::new(orchestrator::test_units::SpringInertia::new(
+                &spec.name, 100.0, 1.0, 20,
+            )))
+        } else {
+            FmuLoader::default().load(spec, path)
+        }
+    };
+    use orchestrator::UnitLoader;
+    let vs = "[experiment.variable_step]\nmin_step = 1e-4\nmax_step = 1e-2\nrtol = 1e-2\natol = 1e-7\nquantum = 1e-4\nrollback = true";
+    for variant in ["", vs] {
+        let spec = SystemSpec::from_toml_str(&text(variant), Path::new("bond.toml")).unwrap();
+        let mut sys = System::build(spec, Path::new("."), "bond.toml", &mut loader).unwrap();
+        let r = sys.run(RunOptions::default()).unwrap();
+        let w = *r.series("Rotor.speed").unwrap().last().unwrap();
+        let e1 = 0.5 * w * w + r.series("S.energy").unwrap().last().unwrap();
+        let bond = r.bond("shaft").unwrap();
+        eprintln!(
+            "variable: {}: {} steps, {} rejected, E {e1:.6} J (from 0.5), residual {:.3e} J",
+            !variant.is_empty(),
+            r.steps,
+            r.rejected_steps,
+            bond.residual_energy
+        );
+        assert!((e1 - 0.5).abs() < 0.01, "energy drift {}", e1 - 0.5);
+        assert!(
+            (bond.residual_energy - (e1 - 0.5)).abs() < 0.05 * (e1 - 0.5).abs() + 1e-5,
+            "residual {} vs drift {}",
+            bond.residual_energy,
+            e1 - 0.5
+        );
+        if !variant.is_empty() {
+            assert!(
+                r.rejected_steps > 0,
+                "expected rejected steps with rollback"
+            );
+        }
+    }
+}
