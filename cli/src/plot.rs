@@ -67,6 +67,7 @@ where
         let mut chart = ChartBuilder::on(panel)
             .caption(name, ("sans-serif", 16))
             .margin(8)
+            .margin_right(28)
             .x_label_area_size(28)
             .y_label_area_size(60)
             .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))

@@ -1,0 +1,253 @@
+//! `proper activity` and `proper reduce`: the reducer's commands. Flags become
+//! `reducer` options here; the work is the library's.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Args;
+use orchestrator::Value;
+use reducer::ranking::Threshold;
+use reducer::{ReduceError, ReduceOptions, RunSettings, Target, Window};
+
+use crate::output;
+
+/// Options shared by both commands.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Stop time (s).
+    #[arg(long)]
+    pub stop_time: Option<f64>,
+    /// Communication step (s).
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// Set a parameter or start value `Unit.variable=value` (repeatable).
+    #[arg(long = "set", value_name = "UNIT.VAR=VALUE")]
+    pub set: Vec<String>,
+    /// Activity window `T0:T1` in seconds (default: the whole run).
+    #[arg(long, value_name = "T0:T1")]
+    pub window: Option<String>,
+}
+
+/// `proper activity`.
+#[derive(Args, Debug)]
+pub struct ActivityArgs {
+    /// The system file.
+    pub system: PathBuf,
+    /// Another scenario (system file) to rank too (repeatable); the report combines them.
+    #[arg(long = "scenario", value_name = "SYSTEM")]
+    pub scenarios: Vec<PathBuf>,
+    /// Threshold (%) for the combined view of several scenarios.
+    #[arg(long, default_value_t = 99.22)]
+    pub keep: f64,
+    /// Print the ranking as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write ranking.csv, ranking.json and activity.png into DIR.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write into a non-empty folder that is not an earlier proper output.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// `proper reduce`.
+#[derive(Args, Debug)]
+pub struct ReduceArgs {
+    /// The system file.
+    pub system: PathBuf,
+    /// MORA threshold: keep this % of the total activity; the element crossing it is the last kept.
+    #[arg(long, default_value_t = 99.22)]
+    pub keep: f64,
+    /// Eliminate in activity order while every --target holds (instead of --keep).
+    #[arg(long)]
+    pub auto: bool,
+    /// Accuracy target `Unit.var:metric<bound[unit]`, metric rms|max|nrms|final_rel (repeatable).
+    #[arg(long = "target", value_name = "TARGET")]
+    pub targets: Vec<String>,
+    /// File listing (one per line) the elements a reference reduction keeps; the report
+    /// lists those we remove.
+    #[arg(long, value_name = "FILE")]
+    pub expect_kept: Option<PathBuf>,
+    /// Skip the search for each system's largest stable step (faster).
+    #[arg(long)]
+    pub no_stable_step: bool,
+    /// Normalised-RMS bound of the stable-step search.
+    #[arg(long, default_value_t = 0.25)]
+    pub stable_tolerance: f64,
+    /// Timing rounds (side by side, fastest kept).
+    #[arg(long, default_value_t = 3)]
+    pub timing_rounds: usize,
+    /// Output folder: fmus/, system.toml, report.md, report.json, figures.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Write into a non-empty folder that is not an earlier proper output.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// A failure with its exit code.
+pub struct Failure {
+    /// Message.
+    pub message: String,
+    /// Exit code.
+    pub code: u8,
+}
+
+fn bad(message: impl Into<String>) -> Failure {
+    Failure { message: message.into(), code: 2 }
+}
+
+impl From<ReduceError> for Failure {
+    fn from(e: ReduceError) -> Self {
+        let code = match e {
+            ReduceError::Run { .. } => 1,
+            ReduceError::Io { .. } => 3,
+            _ => 2,
+        };
+        Failure { message: e.to_string(), code }
+    }
+}
+
+fn settings(run: &RunArgs) -> Result<(RunSettings, Option<Window>), Failure> {
+    let mut set = Vec::new();
+    for s in &run.set {
+        let (name, value) = s.split_once('=').ok_or_else(|| bad(format!("--set {s}: expected Unit.variable=value")))?;
+        set.push((name.trim().to_string(), Value::parse(value.trim())));
+    }
+    let window = run.window.as_deref().map(Window::parse).transpose().map_err(bad)?;
+    Ok((RunSettings { stop_time: run.stop_time, step: run.step, set, ..RunSettings::default() }, window))
+}
+
+fn prepare(out: &Path, force: bool) -> Result<(), Failure> {
+    output::prepare_dir(out, force).map_err(|e| match e {
+        output::OutputError::Refused(m) => bad(m),
+        output::OutputError::Io(m) => Failure { message: m, code: 3 },
+    })
+}
+
+/// Marks the folder as a proper output (so a later run may write into it).
+fn write_marker(out: &Path, command: &str) -> Result<(), Failure> {
+    let text = serde_json::json!({ "tool": "proper", "command": command, "status": "ok" }).to_string();
+    reducer::report::write_atomically(&out.join("summary.json"), text.as_bytes()).map_err(Failure::from)
+}
+
+/// Runs `proper activity`.
+pub fn activity(args: &ActivityArgs) -> Result<ExitCode, Failure> {
+    let threshold = Threshold::new(args.keep).map_err(|e| bad(format!("--keep: {e}")))?;
+    let (settings, window) = settings(&args.run)?;
+    if let Some(out) = &args.out {
+        prepare(out, args.force)?;
+    }
+    let mut systems = vec![args.system.clone()];
+    systems.extend(args.scenarios.iter().cloned());
+    let report = reducer::activity(&systems, &settings, window, threshold)?;
+    if let Some(out) = &args.out {
+        reducer::write_activity(&report, out)?;
+        write_marker(out, "activity")?;
+    }
+    if args.json {
+        let rows: Vec<_> = report.scenarios.iter().map(|s| &s.ranking.elements).collect();
+        let value = if rows.len() == 1 { serde_json::to_value(rows[0]) } else { serde_json::to_value(&report) };
+        println!("{}", serde_json::to_string_pretty(&value.unwrap_or_default()).unwrap_or_default());
+        return Ok(ExitCode::SUCCESS);
+    }
+    for s in &report.scenarios {
+        println!("{} ({}): total activity {:.4e} J", s.scenario, s.system.display(), s.ranking.total_j);
+        println!("{:>4}  {:<42} {:<13} {:<12} {:>12} {:>10} {:>9}", "rank", "element", "unit", "kind", "activity J", "index %", "cum. %");
+        for e in &s.ranking.elements {
+            println!(
+                "{:>4}  {:<42} {:<13} {:<12} {:>12.4e} {:>10.4} {:>9.4}{}",
+                e.rank,
+                e.element,
+                e.unit,
+                e.kind,
+                e.activity_j,
+                e.activity_index,
+                e.cumulative,
+                if e.sampled { "  (sampled)" } else { "" }
+            );
+        }
+    }
+    if !report.disagreements.is_empty() {
+        println!("scenarios disagree at {} % on: {}", report.threshold, report.disagreements.join(", "));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `proper reduce`.
+pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
+    let threshold = Threshold::new(args.keep).map_err(|e| bad(format!("--keep: {e}")))?;
+    let targets: Vec<Target> = args.targets.iter().map(|t| Target::parse(t)).collect::<Result<_, _>>().map_err(bad)?;
+    if args.auto && targets.is_empty() {
+        return Err(bad("--auto needs at least one --target, e.g. --target 'VehiclePitch.speed:rms<0.2mph'"));
+    }
+    if !args.auto && !targets.is_empty() {
+        return Err(bad("--target is used with --auto"));
+    }
+    if !(args.stable_tolerance > 0.0) {
+        return Err(bad(format!("--stable-tolerance {} must be positive", args.stable_tolerance)));
+    }
+    let expected_kept = match &args.expect_kept {
+        Some(path) => std::fs::read_to_string(path)
+            .map_err(|e| bad(format!("--expect-kept {}: {e}", path.display())))?
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .map(str::to_string)
+            .collect(),
+        None => Vec::new(),
+    };
+    let (settings, window) = settings(&args.run)?;
+    if !expected_kept.is_empty() {
+        let scenario = reducer::Scenario::load(&args.system)?;
+        reducer::pipeline::check_element_names(&scenario, &expected_kept)
+            .map_err(|e| bad(format!("--expect-kept {}: {e}", args.expect_kept.as_ref().unwrap().display())))?;
+    }
+    prepare(&args.out, args.force)?;
+    let options = ReduceOptions {
+        threshold,
+        targets,
+        window,
+        settings,
+        stable_step_search: !args.no_stable_step,
+        stable_step_tolerance: args.stable_tolerance,
+        timing_rounds: args.timing_rounds,
+        expected_kept,
+    };
+    let report = reducer::reduce(&args.system, &options, &args.out)?;
+    write_marker(&args.out, "reduce")?;
+    if !quiet {
+        println!(
+            "{}: elements {} -> {}, states {} -> {}; wrote {}",
+            args.system.display(),
+            report.elements.0,
+            report.elements.1,
+            report.evaluation.states_full.values().sum::<i64>(),
+            report.evaluation.states_reduced.values().sum::<i64>(),
+            args.out.join("report.md").display()
+        );
+        for o in &report.evaluation.comparison.outputs {
+            let (unit, f) = reducer::report::display_unit(&o.unit);
+            println!(
+                "  {:<28} RMS {:.4} {unit}, max {:.4} {unit}, final {:+.3} %",
+                o.name,
+                o.rms * f,
+                o.max_abs * f,
+                100.0 * o.final_rel
+            );
+        }
+        for t in &report.timing {
+            println!("  speed-up {:.2}x ({}; steps {:e} s / {:e} s)", t.speedup, t.setup, t.full_step, t.reduced_step);
+        }
+        for u in &report.units {
+            for (e, why) in &u.refused {
+                println!("  kept {e} in {}: {why}", u.unit);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
