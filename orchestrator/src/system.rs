@@ -1969,6 +1969,7 @@ impl System {
         let mut err_prev: f64 = 1.0;
         let mut next_progress = run.start;
         let mut index = 0u64;
+        let mut quanta = 0u64;
         while t < run.stop - 1e-12 * run.stop.abs().max(1.0) {
             // Never leave a remainder shorter than the minimum step before the stop time.
             let left = run.stop - t;
@@ -1981,16 +1982,19 @@ impl System {
             } else {
                 h
             };
-            let h_step = match vs.quantum {
+            // With a quantum, time is counted in whole quanta so every step is an exact
+            // multiple (no drift from adding steps up).
+            let (h_step, quanta_next) = match vs.quantum {
                 Some(q) => {
-                    let n = (h_step / q).round().max(1.0);
-                    if t + n * q >= run.stop - 0.5 * q {
-                        left
+                    let next = quanta + ((h_step / q).round().max(1.0) as u64);
+                    let t_next = run.start + next as f64 * q;
+                    if t_next >= run.stop - 0.5 * q {
+                        (left, next)
                     } else {
-                        n * q
+                        (t_next - t, next)
                     }
                 }
-                None => h_step,
+                None => (h_step, 0),
             };
             if rollback {
                 self.save_all(t)?;
@@ -2018,7 +2022,11 @@ impl System {
                 continue;
             }
             index += 1;
-            t += h_step;
+            t = match vs.quantum {
+                Some(q) if t + h_step < run.stop => run.start + quanta_next as f64 * q,
+                _ => t + h_step,
+            };
+            quanta = quanta_next;
             run.t = t;
             run.steps += 1;
             run.h_min_used = run.h_min_used.min(h_step);
