@@ -404,3 +404,26 @@ scale = 2.0
     assert!((r.series("G.y").unwrap()[3]).abs() < 1e-12);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_quantum_keeps_every_variable_step_a_whole_multiple_over_long_runs() {
+    let text = two_inertias("gauss-seidel", 1e-3, 100.0).replace(
+        "algorithm = \"gauss-seidel\"",
+        "algorithm = \"gauss-seidel\"\noutput_interval = 1.0\n[experiment.variable_step]\nmin_step = 1e-3\nmax_step = 1e-2\nquantum = 1e-3\nrtol = 1e-2\natol = 1e-4",
+    ) + "[[units]]\nname = \"M\"\nfmu = \"millis\"\n";
+    let text = text.replace(
+        "variables = [\"A.*\", \"B.*\"]",
+        "variables = [\"A.*\", \"B.*\", \"M.*\"]",
+    );
+    let r = build(&text)
+        .unwrap()
+        .run(RunOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!((r.final_time - 100.0).abs() < 1e-9, "{}", r.final_time);
+    assert!(r.steps > 10_000 && r.steps < 100_000, "{} steps", r.steps);
+    let (lo, hi) = r.step_range;
+    assert!(
+        (lo - 1e-3).abs() < 1e-12 && (hi - 1e-2).abs() < 1e-12,
+        "{lo} {hi}"
+    );
+}

@@ -16,6 +16,7 @@ pub fn memory_loader(spec: &UnitSpec, _path: &Path) -> Result<Box<dyn Unit>, Uni
         "gain" => Box::new(Gain::new(&spec.name, 1.0, 0.0)),
         "integrator" => Box::new(Integrator::new(&spec.name, 0.0)),
         "clock" => Box::new(Clock::new(&spec.name)),
+        "millis" => Box::new(WholeMillis(Clock::new(&spec.name))),
         "fixedstep" => Box::new(FixedStepGain(Gain::new(&spec.name, 1.0, 0.0))),
         f if f.starts_with("failing@") => {
             Box::new(Failing::new(&spec.name, f[8..].parse().unwrap()))
@@ -114,5 +115,54 @@ impl Unit for FixedStepGain {
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
         self.0.do_step(t, h)
+    }
+}
+
+/// A clock that refuses any step that is not a whole number of milliseconds (within
+/// 1e-10 relative: rounding of t + h at t ~ 100 s is ~1e-11 of a millisecond), like FMUs
+/// with a fixed internal step.
+pub struct WholeMillis(pub Clock);
+
+impl Unit for WholeMillis {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn interface(&self) -> orchestrator::UnitInterface {
+        self.0.interface()
+    }
+    fn setup_experiment(
+        &mut self,
+        a: f64,
+        b: Option<f64>,
+        c: Option<f64>,
+    ) -> Result<(), UnitError> {
+        self.0.setup_experiment(a, b, c)
+    }
+    fn enter_initialization(&mut self) -> Result<(), UnitError> {
+        self.0.enter_initialization()
+    }
+    fn exit_initialization(&mut self) -> Result<(), UnitError> {
+        self.0.exit_initialization()
+    }
+    fn set_real(&mut self, vrs: &[u32], v: &[f64]) -> Result<(), UnitError> {
+        self.0.set_real(vrs, v)
+    }
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), UnitError> {
+        self.0.get_real(vrs, out)
+    }
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
+        let ratio = h / 1e-3;
+        if (ratio - ratio.round()).abs() > 1e-10 * ratio {
+            return Err(UnitError::error(format!(
+                "step {h:e} at t = {t} is not a whole number of ms (ratio {ratio})"
+            )));
+        }
+        self.0.do_step(t, h)
+    }
+    fn save_state(&mut self) -> Result<(), UnitError> {
+        Ok(())
+    }
+    fn restore_state(&mut self) -> Result<(), UnitError> {
+        Ok(())
     }
 }
