@@ -126,6 +126,10 @@ results up to the failure are written, summary.json says \"status\": \"failed\",
         /// Use another FMU for a unit: `Unit=path` (repeatable).
         #[arg(long = "fmu", value_name = "UNIT=PATH")]
         fmu: Vec<String>,
+        /// Record the variables matching this glob pattern instead of the system file's
+        /// `[record]` (repeatable), e.g. `--record 'Engine.*' --record '*.activity'`.
+        #[arg(long = "record", value_name = "PATTERN")]
+        record: Vec<String>,
         /// Also write DIR/<variable>.png for this recorded variable (repeatable).
         #[arg(long = "plot", value_name = "UNIT.VAR")]
         plot: Vec<String>,
@@ -252,6 +256,7 @@ fn main() -> ExitCode {
             algorithm,
             set,
             fmu,
+            record,
             plot,
             out,
             force,
@@ -262,6 +267,7 @@ fn main() -> ExitCode {
             algorithm,
             &set,
             &fmu,
+            &record,
             &plot,
             &out,
             force,
@@ -594,6 +600,7 @@ fn run(
     algorithm: Option<Algorithm>,
     set: &[String],
     fmus: &[String],
+    record: &[String],
     plots: &[String],
     out: &Path,
     force: bool,
@@ -601,6 +608,9 @@ fn run(
     log: &Log,
 ) -> Result<(), Failure> {
     let mut spec = SystemSpec::read(system_path).map_err(|e| bad(e.to_string()))?;
+    if !record.is_empty() {
+        spec.record.variables = Some(record.to_vec());
+    }
     for f in fmus {
         let Some((unit, path)) = f.split_once('=') else {
             return Err(bad(format!("--fmu '{f}': expected UNIT=PATH")));
@@ -644,6 +654,7 @@ fn run(
         for w in system.warnings() {
             log.warn(w);
         }
+        eprintln!("stepping order: {}", system.stepping_order().join(", "));
     }
     let options = RunOptions {
         stop_time: common.stop_time,

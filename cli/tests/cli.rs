@@ -392,6 +392,22 @@ fn run_writes_results_bonds_and_summary_and_respects_the_out_policy() {
     assert_eq!(summary["status"], "ok");
     assert_eq!(summary["steps"], 200);
     assert!(summary["units"][0]["do_step_seconds"].as_f64().unwrap() > 0.0);
+    // --record replaces the file's [record].
+    let o = proper(
+        &[
+            "run",
+            "system.toml",
+            "--out",
+            "rec",
+            "--record",
+            "Rotor.*.activity",
+            "-q",
+        ],
+        d.path(),
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let (h, _) = read_csv(&d.path().join("rec/results.csv"));
+    assert_eq!(h, vec!["time", "Rotor.J.activity", "Rotor.B.activity"]);
     // Without unit timing the summary says null.
     let o = proper(
         &[
