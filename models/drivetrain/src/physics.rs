@@ -175,9 +175,16 @@ impl Coupling {
         if omega_p == 0.0 {
             return (0.0, 0.0);
         }
+        // 0 <= SR <= 1 here: one table lookup serves both curves.
         let sr = omega_t / omega_p;
-        let tp = interp1(&TC_SR, &self.capacity, sr) * omega_p * omega_p / k2;
-        (tp, interp1(&TC_SR, &self.tr, sr) * tp)
+        let i = TC_SR
+            .partition_point(|&v| v <= sr)
+            .clamp(1, TC_SR.len() - 1)
+            - 1;
+        let s = (sr - TC_SR[i]) / (TC_SR[i + 1] - TC_SR[i]);
+        let lerp = |y: &[f64; 11]| y[i] + s * (y[i + 1] - y[i]);
+        let tp = lerp(&self.capacity) * omega_p * omega_p / k2;
+        (tp, lerp(&self.tr) * tp)
     }
 }
 
@@ -1421,9 +1428,16 @@ impl Sim {
     fn step_with(&mut self, layout: &Layout, step: f64) -> Result<(), String> {
         let n = substeps(step, self.internal_step)?;
         let h = self.internal_step;
+        // Derivative at the current state from the previous substep's final evaluation
+        // (same inputs, same state): the first stage of the next substep reuses it.
+        let mut k1: Option<[f64; MAX_STATES]> = None;
         for _ in 0..n {
-            self.shift
-                .decide(&self.params, self.out.output_speed, self.inputs.throttle);
+            if self
+                .shift
+                .decide(&self.params, self.out.output_speed, self.inputs.throttle)
+            {
+                k1 = None;
+            }
             let elapsed0 = self.shift.elapsed;
             let mut z = self.z;
             let mut failed = false;
@@ -1431,7 +1445,12 @@ impl Sim {
             let ns = layout.n_states;
             if ns > 0 {
                 let integrator = self.integrator;
+                let mut first = k1.take();
                 integrator.step(ns, self.time, &mut x, h, |t, xs, dx| {
+                    if let Some(d) = first.take() {
+                        *dx = d;
+                        return;
+                    }
                     let e = self.evaluate(
                         layout,
                         elapsed0 + (t - self.time),
@@ -1454,6 +1473,7 @@ impl Sim {
                 &mut failed,
                 true,
             );
+            k1 = Some(e.dx);
             self.z = z;
             if failed {
                 return Err(format!(
