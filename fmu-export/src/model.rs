@@ -190,6 +190,11 @@ impl<M> Default for Declarations<M> {
 }
 
 impl<M> Declarations<M> {
+    /// The variables declared so far, in value-reference order per base type.
+    pub fn variables(&self) -> &[Variable<M>] {
+        &self.vars
+    }
+
     fn push(
         &mut self,
         name: &'static str,

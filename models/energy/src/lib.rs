@@ -239,6 +239,9 @@ pub fn substeps(communication_step: f64, internal_step: f64) -> Result<usize, St
 /// Linear interpolation in a table with ascending `xs`, clamped at both ends.
 pub fn interp1(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     debug_assert_eq!(xs.len(), ys.len());
+    if x.is_nan() {
+        return f64::NAN;
+    }
     if x <= xs[0] {
         return ys[0];
     }
@@ -298,6 +301,7 @@ mod tests {
         assert_eq!(interp1(&xs, &ys, 0.5), 5.0);
         assert_eq!(interp1(&xs, &ys, 1.5), 5.0);
         assert_eq!(interp1(&xs, &ys, 3.0), 0.0);
+        assert!(interp1(&xs, &ys, f64::NAN).is_nan(), "NaN in, NaN out: no panic");
     }
 
     #[test]
