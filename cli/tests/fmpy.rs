@@ -163,3 +163,69 @@ fn proper_run_jacobi_agrees_with_fmpy_ssp_runner() {
         "fmpy SSP and proper disagree:\n{out}"
     );
 }
+
+/// `results.csv` of `proper run` reads back with fmpy's own CSV reader, names intact.
+#[test]
+fn fmpy_reads_proper_results() {
+    let (Some(py), Some(fmus)) = (python(), fmus()) else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let system = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../systems/examples/two-rotors/system.toml"),
+    )
+    .unwrap()
+    .replace(
+        "../../../target/fmus/Rotor.fmu",
+        std::fs::canonicalize(fmus.join("Rotor.fmu"))
+            .unwrap()
+            .to_str()
+            .unwrap(),
+    );
+    std::fs::write(d.path().join("system.toml"), system).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_proper"))
+        .args([
+            "run",
+            "system.toml",
+            "--stop-time",
+            "1",
+            "--out",
+            "out",
+            "-q",
+        ])
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = "from fmpy.util import read_csv\nr = read_csv('out/results.csv')\nprint(','.join(r.dtype.names))\nprint(len(r), repr(float(r['R2.speed'][-1])))\n";
+    let o = Command::new(&py)
+        .args(["-c", script])
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "fmpy could not read results.csv: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    let mut lines = out.lines();
+    assert_eq!(lines.next().unwrap(), "time,R1.speed,R2.speed");
+    let text = std::fs::read_to_string(d.path().join("out/results.csv")).unwrap();
+    let last: f64 = text
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let (rows, value) = lines.next().unwrap().split_once(' ').unwrap();
+    assert_eq!(rows, "1001");
+    assert_eq!(
+        value.parse::<f64>().unwrap(),
+        last,
+        "fmpy reads the same number"
+    );
+}
