@@ -1999,7 +1999,19 @@ impl System {
             if rollback {
                 self.save_all(t)?;
             }
-            self.macro_step(run, t, index, h_step)?;
+            if let Err(failure) = self.macro_step(run, t, index, h_step) {
+                // A unit that discards a too large step gets it again, halved.
+                if rollback
+                    && failure.error.kind == crate::unit::FailureKind::Discard
+                    && h_step > vs.min_step * (1.0 + 1e-12)
+                {
+                    self.restore_all(t)?;
+                    run.rejected += 1;
+                    h = (0.5 * h_step).max(vs.min_step);
+                    continue;
+                }
+                return Err(failure);
+            }
             let err = self.energy_error(vs.rtol, vs.atol);
             // PI controller on the residual energy per step (which scales as h^2).
             let factor = if err <= f64::EPSILON {

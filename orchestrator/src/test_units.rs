@@ -13,6 +13,7 @@
 //! - [`Integrator`]: `dy/dt = u`, no feed-through.
 //! - [`Clock`]: `y = t`.
 //! - [`Failing`]: fails in `do_step` from a given time on, logging why.
+//! - [`Picky`]: answers `fmi2Discard` to steps longer than a limit.
 //!
 //! All allocate nothing in `get_*`, `set_*` and `do_step`.
 
@@ -500,6 +501,81 @@ impl Unit for Clock {
     }
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
         self.t = t + h;
+        Ok(())
+    }
+}
+
+/// A clock that answers `fmi2Discard` to any step longer than `max_step` (like an FMU whose
+/// internal solver cannot take it). vr 0 `y` (output) = time.
+#[derive(Debug, Clone)]
+pub struct Picky {
+    name: String,
+    max_step: f64,
+    t: f64,
+    saved: f64,
+    /// Steps discarded so far.
+    pub discarded: u32,
+}
+
+impl Picky {
+    /// Discards steps longer than `max_step` (s).
+    pub fn new(name: &str, max_step: f64) -> Self {
+        Picky {
+            name: name.into(),
+            max_step,
+            t: 0.0,
+            saved: 0.0,
+            discarded: 0,
+        }
+    }
+}
+
+impl Unit for Picky {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn interface(&self) -> UnitInterface {
+        UnitInterface {
+            variables: vec![VariableInfo::real("y", 0, Causality::Output, "s", None)],
+            ports: Vec::new(),
+            can_save_state: true,
+            can_vary_step: true,
+        }
+    }
+    trivial_lifecycle!();
+    fn set_real(&mut self, vrs: &[u32], _: &[f64]) -> Result<(), UnitError> {
+        match vrs.first() {
+            None => Ok(()),
+            Some(&vr) => Err(bad_vr(&self.name, vr)),
+        }
+    }
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), UnitError> {
+        for (&vr, o) in vrs.iter().zip(out) {
+            if vr != 0 {
+                return Err(bad_vr(&self.name, vr));
+            }
+            *o = self.t;
+        }
+        Ok(())
+    }
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), UnitError> {
+        if h > self.max_step * (1.0 + 1e-12) {
+            self.discarded += 1;
+            return Err(UnitError {
+                kind: FailureKind::Discard,
+                message: format!("step {h} s is longer than {} s", self.max_step),
+                log: Vec::new(),
+            });
+        }
+        self.t = t + h;
+        Ok(())
+    }
+    fn save_state(&mut self) -> Result<(), UnitError> {
+        self.saved = self.t;
+        Ok(())
+    }
+    fn restore_state(&mut self) -> Result<(), UnitError> {
+        self.t = self.saved;
         Ok(())
     }
 }

@@ -427,3 +427,34 @@ fn a_quantum_keeps_every_variable_step_a_whole_multiple_over_long_runs() {
         "{lo} {hi}"
     );
 }
+
+#[test]
+fn a_discarded_step_is_redone_smaller_when_states_can_be_restored() {
+    let text = two_inertias("gauss-seidel", 1e-3, 1.0).replace(
+        "algorithm = \"gauss-seidel\"",
+        "algorithm = \"gauss-seidel\"\n[experiment.variable_step]\nmin_step = 1e-4\nmax_step = 1e-2\nrtol = 1e-1\natol = 1e-3",
+    ) + "[[units]]\nname = \"P\"\nfmu = \"picky@4e-3\"\n";
+    let r = build(&text)
+        .unwrap()
+        .run(RunOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!((r.final_time - 1.0).abs() < 1e-12);
+    assert!(r.rejected_steps > 0);
+    assert!(
+        r.step_range.1 <= 4e-3 * (1.0 + 1e-12),
+        "no accepted step is longer than the unit allows: {:?}",
+        r.step_range
+    );
+    // The clock unit saw every accepted step exactly once: its time is the final time.
+    assert!((r.final_value("P.y").unwrap() - 1.0).abs() < 1e-12);
+    // Without rollback the discard ends the run, naming the unit.
+    let no_rb = text.replace("atol = 1e-3", "atol = 1e-3\nrollback = false");
+    match build(&no_rb).unwrap().run(RunOptions::default()) {
+        Err(orchestrator::RunError::Failed { failure, .. }) => {
+            assert_eq!(failure.unit, "P");
+            assert_eq!(failure.error.kind, orchestrator::FailureKind::Discard);
+        }
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("expected the discard to stop the run"),
+    }
+}

@@ -16,6 +16,10 @@ pub fn memory_loader(spec: &UnitSpec, _path: &Path) -> Result<Box<dyn Unit>, Uni
         "gain" => Box::new(Gain::new(&spec.name, 1.0, 0.0)),
         "integrator" => Box::new(Integrator::new(&spec.name, 0.0)),
         "clock" => Box::new(Clock::new(&spec.name)),
+        f if f.starts_with("picky@") => Box::new(orchestrator::test_units::Picky::new(
+            &spec.name,
+            f[6..].parse().unwrap(),
+        )),
         "millis" => Box::new(WholeMillis(Clock::new(&spec.name))),
         "fixedstep" => Box::new(FixedStepGain(Gain::new(&spec.name, 1.0, 0.0))),
         f if f.starts_with("failing@") => {
