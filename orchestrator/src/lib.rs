@@ -53,7 +53,9 @@
 //!   `step_multiple` per unit.
 //! - Fixed step, or an ECCO-style variable step driven by the energy residual of the
 //!   bonds, with min/max step, no rollback needed; with `rollback = true` and every unit
-//!   able to save its state, a step whose residual exceeds the tolerance is redone smaller.
+//!   able to save its state, a step whose residual exceeds the tolerance is redone smaller,
+//!   and so is a step a unit answers with `fmi2Discard`. `quantum` keeps every step a whole
+//!   multiple of an FMU's internal step.
 //! - Bond bookkeeping: the power into each side is `sign * effort * flow` with that
 //!   side's own values (held input, current output); the energy into a side over a step
 //!   is the trapezoid of its power at the start and the end of the step. Side b's energy
