@@ -8,6 +8,7 @@
 mod describe;
 mod output;
 mod plot;
+mod reduce_cmd;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -51,6 +52,41 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Rank every energy element of every unit by activity (MORA's first half).
+    #[command(
+        before_help = "Examples:
+  proper activity systems/class6-truck/system.toml
+  proper activity systems/class6-truck/system.toml --window 5:100 --out runs/activity
+  proper activity systems/class6-truck/system.toml --json | jq '.[0]'
+  proper activity truck.toml --scenario truck-hill.toml --keep 99.22 --out runs/scenarios
+
+Runs the system, reads each element's activity (integral of |P| dt, computed inside the unit at
+its own rate; elements declared by effort and flow only are integrated from the samples and
+marked sampled) and ranks all elements of all units in one list. --json prints one object per
+element: rank, element, unit, kind, domain, activity_J, activity_index (%), cumulative (%).",
+        after_help = EXIT_CODES
+    )]
+    Activity(reduce_cmd::ActivityArgs),
+    /// Reduce a system: rank, eliminate the least active elements, regenerate slim FMUs, compare.
+    #[command(
+        before_help = "Examples:
+  proper reduce systems/class6-truck/system.toml --keep 99.22 --out runs/reduced
+  proper reduce systems/class6-truck/system.toml --keep 99.22 \\
+      --expect-kept systems/class6-truck/paper-kept.txt --out runs/reduced
+  proper reduce systems/class6-truck/system.toml --auto \\
+      --target 'VehiclePitch.speed:rms<0.2mph' --target 'Engine.fuel_mass:final_rel<0.2%' --out runs/auto
+
+MORA: sort by activity, keep elements until the cumulative index reaches --keep (the crossing
+element is the last kept), remove the rest. Each affected unit is regenerated into DIR/fmus/
+(same binary, description without the removed elements, removal baked into resources/, new
+GUID); an ill-posed set is shrunk and the unit's reason reported. DIR/system.toml runs the
+reduced system. The reduced and full systems are compared on the outputs of interest of the
+system file (RMS, max, normalised RMS, final-value error), their states counted, and timed side
+by side at the same step and at each one's largest stable step (--no-stable-step skips that).
+Writes DIR/report.md, report.json, ranking.csv, activity.png, full-vs-reduced.png.",
+        after_help = EXIT_CODES
+    )]
+    Reduce(reduce_cmd::ReduceArgs),
     /// Summarise an FMU: model, capabilities, variables with units, energy elements and ports.
     #[command(before_help = "Example:\n  proper inspect target/fmus/Engine.fmu", after_help = EXIT_CODES)]
     Inspect {
@@ -190,6 +226,15 @@ fn bad(message: impl Into<String>) -> Failure {
     }
 }
 
+impl From<reduce_cmd::Failure> for Failure {
+    fn from(f: reduce_cmd::Failure) -> Self {
+        Failure {
+            code: f.code,
+            message: f.message,
+        }
+    }
+}
+
 impl From<output::OutputError> for Failure {
     fn from(e: output::OutputError) -> Self {
         match e {
@@ -280,6 +325,12 @@ fn main() -> ExitCode {
             out,
             force,
         } => plot_csv(&csv, &vars, &out, force),
+        Command::Activity(args) => reduce_cmd::activity(&args)
+            .map(|_| ())
+            .map_err(Failure::from),
+        Command::Reduce(args) => reduce_cmd::reduce(&args, log.quiet)
+            .map(|_| ())
+            .map_err(Failure::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -98,7 +98,10 @@ pub struct Failure {
 }
 
 fn bad(message: impl Into<String>) -> Failure {
-    Failure { message: message.into(), code: 2 }
+    Failure {
+        message: message.into(),
+        code: 2,
+    }
 }
 
 impl From<ReduceError> for Failure {
@@ -108,31 +111,67 @@ impl From<ReduceError> for Failure {
             ReduceError::Io { .. } => 3,
             _ => 2,
         };
-        Failure { message: e.to_string(), code }
+        Failure {
+            message: e.to_string(),
+            code,
+        }
     }
 }
 
 fn settings(run: &RunArgs) -> Result<(RunSettings, Option<Window>), Failure> {
     let mut set = Vec::new();
     for s in &run.set {
-        let (name, value) = s.split_once('=').ok_or_else(|| bad(format!("--set {s}: expected Unit.variable=value")))?;
+        let (name, value) = s
+            .split_once('=')
+            .ok_or_else(|| bad(format!("--set {s}: expected Unit.variable=value")))?;
         set.push((name.trim().to_string(), Value::parse(value.trim())));
     }
-    let window = run.window.as_deref().map(Window::parse).transpose().map_err(bad)?;
-    Ok((RunSettings { stop_time: run.stop_time, step: run.step, set, ..RunSettings::default() }, window))
+    let window = run
+        .window
+        .as_deref()
+        .map(Window::parse)
+        .transpose()
+        .map_err(bad)?;
+    Ok((
+        RunSettings {
+            stop_time: run.stop_time,
+            step: run.step,
+            set,
+            ..RunSettings::default()
+        },
+        window,
+    ))
 }
 
 fn prepare(out: &Path, force: bool) -> Result<(), Failure> {
     output::prepare_dir(out, force).map_err(|e| match e {
         output::OutputError::Refused(m) => bad(m),
-        output::OutputError::Io(m) => Failure { message: m, code: 3 },
+        output::OutputError::Io(m) => Failure {
+            message: m,
+            code: 3,
+        },
     })
 }
 
 /// Marks the folder as a proper output (so a later run may write into it).
 fn write_marker(out: &Path, command: &str) -> Result<(), Failure> {
-    let text = serde_json::json!({ "tool": "proper", "command": command, "status": "ok" }).to_string();
-    reducer::report::write_atomically(&out.join("summary.json"), text.as_bytes()).map_err(Failure::from)
+    let text =
+        serde_json::json!({ "tool": "proper", "command": command, "status": "ok" }).to_string();
+    reducer::report::write_atomically(&out.join("summary.json"), text.as_bytes())
+        .map_err(Failure::from)
+}
+
+macro_rules! outln {
+    ($out:ident, $($arg:tt)*) => {{
+        $out.push_str(&format!($($arg)*));
+        $out.push('\n');
+    }};
+}
+
+/// Writes to stdout; a closed pipe (`| head`) ends the output quietly instead of panicking.
+fn emit(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
 }
 
 /// Runs `proper activity`.
@@ -145,21 +184,52 @@ pub fn activity(args: &ActivityArgs) -> Result<ExitCode, Failure> {
     let mut systems = vec![args.system.clone()];
     systems.extend(args.scenarios.iter().cloned());
     let report = reducer::activity(&systems, &settings, window, threshold)?;
+    let mut out = String::new();
     if let Some(out) = &args.out {
         reducer::write_activity(&report, out)?;
         write_marker(out, "activity")?;
     }
     if args.json {
-        let rows: Vec<_> = report.scenarios.iter().map(|s| &s.ranking.elements).collect();
-        let value = if rows.len() == 1 { serde_json::to_value(rows[0]) } else { serde_json::to_value(&report) };
-        println!("{}", serde_json::to_string_pretty(&value.unwrap_or_default()).unwrap_or_default());
+        let rows: Vec<_> = report
+            .scenarios
+            .iter()
+            .map(|s| &s.ranking.elements)
+            .collect();
+        let value = if rows.len() == 1 {
+            serde_json::to_value(rows[0])
+        } else {
+            serde_json::to_value(&report)
+        };
+        outln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&value.unwrap_or_default()).unwrap_or_default()
+        );
+        emit(&out);
         return Ok(ExitCode::SUCCESS);
     }
     for s in &report.scenarios {
-        println!("{} ({}): total activity {:.4e} J", s.scenario, s.system.display(), s.ranking.total_j);
-        println!("{:>4}  {:<42} {:<13} {:<12} {:>12} {:>10} {:>9}", "rank", "element", "unit", "kind", "activity J", "index %", "cum. %");
+        outln!(
+            out,
+            "{} ({}): total activity {:.4e} J",
+            s.scenario,
+            s.system.display(),
+            s.ranking.total_j
+        );
+        outln!(
+            out,
+            "{:>4}  {:<42} {:<13} {:<12} {:>12} {:>10} {:>9}",
+            "rank",
+            "element",
+            "unit",
+            "kind",
+            "activity J",
+            "index %",
+            "cum. %"
+        );
         for e in &s.ranking.elements {
-            println!(
+            outln!(
+                out,
                 "{:>4}  {:<42} {:<13} {:<12} {:>12.4e} {:>10.4} {:>9.4}{}",
                 e.rank,
                 e.element,
@@ -173,23 +243,39 @@ pub fn activity(args: &ActivityArgs) -> Result<ExitCode, Failure> {
         }
     }
     if !report.disagreements.is_empty() {
-        println!("scenarios disagree at {} % on: {}", report.threshold, report.disagreements.join(", "));
+        outln!(
+            out,
+            "scenarios disagree at {} % on: {}",
+            report.threshold,
+            report.disagreements.join(", ")
+        );
     }
+    emit(&out);
     Ok(ExitCode::SUCCESS)
 }
 
 /// Runs `proper reduce`.
 pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
     let threshold = Threshold::new(args.keep).map_err(|e| bad(format!("--keep: {e}")))?;
-    let targets: Vec<Target> = args.targets.iter().map(|t| Target::parse(t)).collect::<Result<_, _>>().map_err(bad)?;
+    let targets: Vec<Target> = args
+        .targets
+        .iter()
+        .map(|t| Target::parse(t))
+        .collect::<Result<_, _>>()
+        .map_err(bad)?;
     if args.auto && targets.is_empty() {
-        return Err(bad("--auto needs at least one --target, e.g. --target 'VehiclePitch.speed:rms<0.2mph'"));
+        return Err(bad(
+            "--auto needs at least one --target, e.g. --target 'VehiclePitch.speed:rms<0.2mph'",
+        ));
     }
     if !args.auto && !targets.is_empty() {
         return Err(bad("--target is used with --auto"));
     }
     if !(args.stable_tolerance > 0.0) {
-        return Err(bad(format!("--stable-tolerance {} must be positive", args.stable_tolerance)));
+        return Err(bad(format!(
+            "--stable-tolerance {} must be positive",
+            args.stable_tolerance
+        )));
     }
     let expected_kept = match &args.expect_kept {
         Some(path) => std::fs::read_to_string(path)
@@ -204,8 +290,12 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
     let (settings, window) = settings(&args.run)?;
     if !expected_kept.is_empty() {
         let scenario = reducer::Scenario::load(&args.system)?;
-        reducer::pipeline::check_element_names(&scenario, &expected_kept)
-            .map_err(|e| bad(format!("--expect-kept {}: {e}", args.expect_kept.as_ref().unwrap().display())))?;
+        reducer::pipeline::check_element_names(&scenario, &expected_kept).map_err(|e| {
+            bad(format!(
+                "--expect-kept {}: {e}",
+                args.expect_kept.as_ref().unwrap().display()
+            ))
+        })?;
     }
     prepare(&args.out, args.force)?;
     let options = ReduceOptions {
@@ -220,8 +310,10 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
     };
     let report = reducer::reduce(&args.system, &options, &args.out)?;
     write_marker(&args.out, "reduce")?;
+    let mut out = String::new();
     if !quiet {
-        println!(
+        outln!(
+            out,
             "{}: elements {} -> {}, states {} -> {}; wrote {}",
             args.system.display(),
             report.elements.0,
@@ -232,7 +324,8 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
         );
         for o in &report.evaluation.comparison.outputs {
             let (unit, f) = reducer::report::display_unit(&o.unit);
-            println!(
+            outln!(
+                out,
                 "  {:<28} RMS {:.4} {unit}, max {:.4} {unit}, final {:+.3} %",
                 o.name,
                 o.rms * f,
@@ -241,13 +334,21 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
             );
         }
         for t in &report.timing {
-            println!("  speed-up {:.2}x ({}; steps {:e} s / {:e} s)", t.speedup, t.setup, t.full_step, t.reduced_step);
+            outln!(
+                out,
+                "  speed-up {:.2}x ({}; steps {:e} s / {:e} s)",
+                t.speedup,
+                t.setup,
+                t.full_step,
+                t.reduced_step
+            );
         }
         for u in &report.units {
             for (e, why) in &u.refused {
-                println!("  kept {e} in {}: {why}", u.unit);
+                outln!(out, "  kept {e} in {}: {why}", u.unit);
             }
         }
     }
+    emit(&out);
     Ok(ExitCode::SUCCESS)
 }
