@@ -78,12 +78,21 @@ fn nearest_hint(nearest: &[String]) -> String {
 
 /// Names of `candidates` closest to `name` (edit distance), best first.
 pub fn nearest<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Vec<String> {
-    let mut scored: Vec<(usize, &str)> = candidates.map(|c| (levenshtein(name, c), c)).collect();
+    // Case-insensitive distance first (a wrong case is the likeliest slip), exact second.
+    let lower = name.to_lowercase();
+    let mut scored: Vec<((usize, usize), &str)> = candidates
+        .map(|c| {
+            (
+                (levenshtein(&lower, &c.to_lowercase()), levenshtein(name, c)),
+                c,
+            )
+        })
+        .collect();
     scored.sort();
-    let best = scored.first().map(|s| s.0).unwrap_or(0);
+    let best = scored.first().map(|s| s.0).unwrap_or((0, 0));
     scored
         .iter()
-        .take_while(|s| s.0 == best && s.0 <= name.len().max(3) / 2 + 2)
+        .take_while(|s| s.0 == best && s.0.0 <= name.len().max(3) / 2 + 2)
         .take(3)
         .map(|s| s.1.to_string())
         .collect()
