@@ -4,6 +4,16 @@
 //! Tests that need our FMUs look in `$PROPER_FMUS` (set by `cargo xtask test`) or in
 //! `target/fmus/`; without them they print why and return.
 
+/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
+/// instead of skipping it, so CI cannot pass by running nothing.
+macro_rules! skip_or_fail {
+    ($($arg:tt)*) => {{
+        if std::env::var_os("PROPER_STRICT").is_some() {
+            panic!($($arg)*);
+        }
+        eprintln!($($arg)*);
+    }};
+}
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -29,7 +39,7 @@ fn fmus() -> Option<PathBuf> {
     if dir.join("Rotor.fmu").exists() && dir.join("Dahlquist.fmu").exists() {
         Some(std::fs::canonicalize(dir).unwrap())
     } else {
-        eprintln!(
+        skip_or_fail!(
             "skipping: no Rotor.fmu/Dahlquist.fmu in {} (run `cargo xtask fmus` or set PROPER_FMUS)",
             dir.display()
         );

@@ -6,6 +6,16 @@
 //! `PROPER_VENV` (its `bin/python` is used), and the FMUs (`PROPER_FMUS` or `target/fmus`).
 //! Without them the test prints why and returns.
 
+/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
+/// instead of skipping it, so CI cannot pass by running nothing.
+macro_rules! skip_or_fail {
+    ($($arg:tt)*) => {{
+        if std::env::var_os("PROPER_STRICT").is_some() {
+            panic!($($arg)*);
+        }
+        eprintln!($($arg)*);
+    }};
+}
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -16,7 +26,7 @@ fn python() -> Option<PathBuf> {
     if let Some(v) = std::env::var_os("PROPER_VENV") {
         return Some(Path::new(&v).join("bin/python"));
     }
-    eprintln!(
+    skip_or_fail!(
         "skipping the fmpy cross-validation: set PROPER_PYTHON (or PROPER_VENV) to a python with fmpy"
     );
     None
@@ -29,7 +39,7 @@ fn fmus() -> Option<PathBuf> {
     if dir.join("Rotor.fmu").exists() {
         Some(dir)
     } else {
-        eprintln!(
+        skip_or_fail!(
             "skipping the fmpy cross-validation: no Rotor.fmu in {} (run `cargo xtask fmus`)",
             dir.display()
         );

@@ -8,6 +8,16 @@
 //!
 //! Needs `PROPER_PYTHON` (or `PROPER_VENV`) with pythonfmu, and the FMUs; skipped otherwise.
 
+/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
+/// instead of skipping it, so CI cannot pass by running nothing.
+macro_rules! skip_or_fail {
+    ($($arg:tt)*) => {{
+        if std::env::var_os("PROPER_STRICT").is_some() {
+            panic!($($arg)*);
+        }
+        eprintln!($($arg)*);
+    }};
+}
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -16,7 +26,7 @@ fn python() -> Option<PathBuf> {
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("PROPER_VENV").map(|v| Path::new(&v).join("bin/python")));
     if p.is_none() {
-        eprintln!(
+        skip_or_fail!(
             "skipping the pythonfmu test: set PROPER_PYTHON (or PROPER_VENV) to a python with pythonfmu"
         );
     }
@@ -31,7 +41,7 @@ fn rotor() -> Option<PathBuf> {
     if f.exists() {
         Some(std::fs::canonicalize(f).unwrap())
     } else {
-        eprintln!(
+        skip_or_fail!(
             "skipping the pythonfmu test: no Rotor.fmu in {} (run `cargo xtask fmus`)",
             dir.display()
         );

@@ -3,6 +3,16 @@
 //! after `fmi2Reset` — and threaded Jacobi. Skipped (with a message) without the FMUs
 //! (`PROPER_FMUS` or `target/fmus`, made by `cargo xtask fmus`).
 
+/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
+/// instead of skipping it, so CI cannot pass by running nothing.
+macro_rules! skip_or_fail {
+    ($($arg:tt)*) => {{
+        if std::env::var_os("PROPER_STRICT").is_some() {
+            panic!($($arg)*);
+        }
+        eprintln!($($arg)*);
+    }};
+}
 use std::path::{Path, PathBuf};
 
 use orchestrator::spec::SystemSpec;
@@ -15,7 +25,7 @@ fn fmus() -> Option<PathBuf> {
     if dir.join("Rotor.fmu").exists() {
         Some(std::fs::canonicalize(dir).unwrap())
     } else {
-        eprintln!(
+        skip_or_fail!(
             "skipping: no Rotor.fmu in {} (run `cargo xtask fmus` or set PROPER_FMUS)",
             dir.display()
         );
@@ -140,7 +150,7 @@ fn the_truck_system_file_parses_and_with_its_fmus_runs() {
     );
     let Some(f) = fmus() else { return };
     if !names.iter().all(|n| f.join(format!("{n}.fmu")).exists()) {
-        eprintln!(
+        skip_or_fail!(
             "skipping the truck run: not all of {names:?} are in {}",
             f.display()
         );

@@ -150,7 +150,8 @@ fn test(extra: &[String]) -> Result<()> {
         .args(["test", "--workspace", "--quiet"])
         .args(extra)
         .env("PROPER_FMUS", &fmu_dir)
-        .env("PROPER_PYTHON", &python))?;
+        .env("PROPER_PYTHON", &python)
+        .env("PROPER_STRICT", "1"))?;
     run(cargo().current_dir(&root).args(["fmt", "--all", "--check"]))?;
     run(cargo().current_dir(&root).args([
         "clippy",
