@@ -76,3 +76,23 @@ fn fmpy_and_our_importer_agree_on_rotor() {
     );
     assert!(diff <= 1e-12, "max |fmpy - ours| = {diff:e}");
 }
+
+#[test]
+fn every_packaged_fmu_runs_standalone_in_fmpy() {
+    let paths: Vec<String> = common::all_fmus()
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    let mut args = vec!["1.0"];
+    args.extend(paths.iter().map(String::as_str));
+    let report = common::run_python("fmpy_run_all.py", &args);
+    for path in &paths {
+        let line = report
+            .lines()
+            .find(|l| l.starts_with(path.as_str()))
+            .unwrap_or_else(|| panic!("no report for {path}:\n{report}"));
+        let fields: Vec<&str> = line.rsplit(' ').collect();
+        assert_eq!(fields[0], "True", "non-finite values from fmpy for {path}");
+        assert!(fields[1].parse::<usize>().unwrap() > 10, "{line}");
+    }
+}
