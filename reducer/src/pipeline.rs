@@ -560,8 +560,8 @@ pub struct StableStep {
 /// Finds the largest ladder step at which the system runs without failure or NaN and its
 /// outputs of interest stay within `tolerance` normalised RMS of `reference`: a
 /// stability test (a blow-up, a unit's refusal or a limit cycle fails it), not an accuracy
-/// test — accuracy is reported separately. The ladder is climbed from the smallest step;
-/// the first failure after a success ends the search.
+/// test — accuracy is reported separately. The ladder is descended from the largest step;
+/// the first success ends the search.
 pub fn largest_stable_step(
     scenario: &Scenario,
     base: &RunSettings,
@@ -571,7 +571,9 @@ pub fn largest_stable_step(
 ) -> Result<StableStep, ReduceError> {
     let mut best = None;
     let mut tried = Vec::new();
-    for &h in &STEP_LADDER {
+    // From the largest step down: unstable large steps fail fast and cost few steps, and
+    // the first success is the answer, so the expensive tiny steps are rarely run.
+    for &h in STEP_LADDER.iter().rev() {
         let settings = settings_at_step(scenario, base, h, fmus);
         let outcome = match run(
             scenario,
@@ -592,7 +594,7 @@ pub fn largest_stable_step(
             }
             Err(e) => format!("failed: {}", first_line(&e.to_string())),
         };
-        let stop = !outcome.starts_with("ok") && best.is_some();
+        let stop = best.is_some();
         tried.push((h, outcome));
         if stop {
             break;
