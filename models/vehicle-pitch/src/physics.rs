@@ -658,6 +658,10 @@ pub struct Sim {
     pub out_inputs: Inputs,
     /// State of that evaluation (bit pattern compared before reusing it).
     out_state: [f64; N_MAX],
+    /// Stored energies at the end of the last internal step and the state they belong
+    /// to: the next step starts there, so its initial energies need no recomputation
+    /// (reused only for a bit-identical state).
+    end_energies: Option<([f64; N_MAX], [f64; N_ELEMENTS])>,
     /// Reuse the output evaluation as the first stage of the next step when only the
     /// drive torque changed (it enters linearly); exact up to rounding. On by default.
     pub reuse_first_stage: bool,
@@ -707,6 +711,7 @@ impl Sim {
             out: Eval::default(),
             out_inputs: *inputs,
             out_state: s,
+            end_energies: None,
             reuse_first_stage: true,
         };
         sim.refresh_outputs(inputs);
@@ -1288,7 +1293,17 @@ impl Sim {
             Integrator::Euler => &[1.0],
             Integrator::Rk4 => &[1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
         };
-        let e0 = self.energies(&self.s);
+        let e0 = match &self.end_energies {
+            Some((state, e))
+                if state
+                    .iter()
+                    .zip(&self.s)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()) =>
+            {
+                *e
+            }
+            _ => self.energies(&self.s),
+        };
         let mut diss = [0.0; N_ELEMENTS];
         let mut port = 0.0;
         let mut grav = 0.0;
@@ -1336,6 +1351,7 @@ impl Sim {
         self.port_energy += port * h;
         self.gravity_energy += grav * h;
         self.s = s;
+        self.end_energies = Some((s, e1));
         self.t += h;
         Ok(())
     }

@@ -1,0 +1,86 @@
+//! Profiling aid: replays the VehiclePitch inputs recorded in a truck run's results.csv
+//! (drive torque, brake; rows held for 1 ms steps) and prints the time per step and a
+//! bit-exact checksum of the outputs, so an optimisation can be checked for identical
+//! results and measured without the co-simulation around it.
+//!
+//! `cargo run --release -p vehicle-pitch --example perf_replay -- results.csv [reduced]`
+//! (`reduced`: every element outside the seed paper's kept set removed).
+
+use energy::{Integrator, RemovalSet};
+use vehicle_pitch::elements::ELEMENTS;
+use vehicle_pitch::params::Params;
+use vehicle_pitch::physics::{Inputs, Sim};
+
+const KEPT: [&str; 12] = [
+    "VehiclePitch\\body\\Mx",
+    "VehiclePitch\\axle_front\\Mx",
+    "VehiclePitch\\axle_rear\\Mx",
+    "VehiclePitch\\body\\Raero",
+    "VehiclePitch\\tire_front\\Jwheel",
+    "VehiclePitch\\tire_rear\\Jwheel",
+    "VehiclePitch\\tire_front\\B_rolling",
+    "VehiclePitch\\tire_rear\\B_rolling",
+    "VehiclePitch\\tire_front\\B_brake",
+    "VehiclePitch\\tire_rear\\B_brake",
+    "VehiclePitch\\tire_front\\B_slip",
+    "VehiclePitch\\tire_rear\\B_slip",
+];
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args
+        .get(1)
+        .ok_or("usage: perf_replay results.csv [reduced]")?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or("empty csv")?.split(',').collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or(format!("no column {n}"))
+    };
+    let (ct, cb) = (col("Drivetrain.drive_torque")?, col("Driver.brake")?);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(0.0)).collect())
+        .collect();
+    let mut removed = RemovalSet::NONE;
+    if args.get(2).map(String::as_str) == Some("reduced") {
+        for (i, e) in ELEMENTS.iter().enumerate() {
+            removed.set(i, !KEPT.contains(&e.name));
+        }
+    }
+    let input = |row: &[f64]| Inputs {
+        drive_torque: row[ct],
+        brake: row[cb],
+        slope: 0.0,
+    };
+    let mut sim = Sim::new(
+        Params::default(),
+        removed,
+        Integrator::Euler,
+        1e-3,
+        0.0,
+        &input(&rows[0]),
+    )?;
+    let mut checksum = 0.0f64;
+    let start = std::time::Instant::now();
+    let mut steps = 0usize;
+    for row in &rows[..rows.len() - 1] {
+        let inp = input(row);
+        for _ in 0..10 {
+            sim.step(1e-3, &inp)?;
+            steps += 1;
+            checksum +=
+                sim.out.p[0] + sim.out.acceleration + sim.out.normal_load[0] + sim.power_residual;
+        }
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    println!(
+        "{steps} steps, {:.3} us/step, checksum {checksum:.17e} bits {:016x}, activity {:.17e}",
+        elapsed / steps as f64 * 1e6,
+        checksum.to_bits(),
+        sim.total_activity(),
+    );
+    Ok(())
+}
