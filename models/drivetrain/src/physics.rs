@@ -84,6 +84,7 @@ fn name(i: usize) -> &'static str {
 }
 
 /// Smooth sign tanh(ω/ω_s).
+#[inline(always)]
 fn smooth_sign(omega: f64, omega_s: f64) -> f64 {
     (omega / omega_s).tanh()
 }
@@ -896,6 +897,7 @@ impl Sim {
     }
 
     /// Group speeds from states, inputs and massless unknowns.
+    #[inline(always)]
     fn group_speeds(
         &self,
         layout: &Layout,
@@ -915,6 +917,7 @@ impl Sim {
         w
     }
 
+    #[inline(always)]
     fn link_torques(
         &self,
         layout: &Layout,
@@ -938,6 +941,7 @@ impl Sim {
         lt
     }
 
+    #[inline(always)]
     fn churn(&self, layout: &Layout, fr: &Frame, n: usize, omega: f64) -> f64 {
         let p = &self.params;
         match n {
@@ -958,6 +962,7 @@ impl Sim {
     }
 
     /// Lossy transformer: torque delivered downstream and its slope w.r.t. the input torque.
+    #[inline(always)]
     fn transform(&self, tau: f64, r: f64, f: f64, omega_in: f64) -> (f64, f64) {
         if f == 0.0 {
             return (r * tau, r);
@@ -970,6 +975,7 @@ impl Sim {
     }
 
     /// Torque entering the first node of group `g` from its left link.
+    #[inline(always)]
     fn left_torque(&self, fr: &Frame, lt: &LinkTorques, omega: &[f64; N_NODES], g: &Group) -> f64 {
         let l = g.first - 1;
         if l == 0 {
@@ -981,6 +987,7 @@ impl Sim {
     }
 
     /// Torque the last node of group `g` must supply to its right link.
+    #[inline(always)]
     fn right_demand(&self, lt: &LinkTorques, g: &Group) -> f64 {
         match g.last {
             WHEEL => 0.0,
@@ -991,6 +998,7 @@ impl Sim {
 
     /// Torque balance along a group. Returns (residual, d/d tau_left, d/d alpha).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn sweep(
         &self,
         layout: &Layout,
@@ -1004,7 +1012,9 @@ impl Sim {
         rec: &mut Rec,
     ) -> (f64, f64, f64) {
         let (mut tau, mut dt, mut da) = (tau_left, 1.0, 0.0);
-        for n in g.first..=g.last {
+        // A plain counter: RangeInclusive's exhaustion flag costs more than the body.
+        let mut n = g.first;
+        loop {
             let ch = self.churn(layout, fr, n, omega[n]);
             let acc = fr.rho[n] * alpha + fr.rho_dot[n] * omega_g;
             let net = tau - ch - layout.j[n] * acc;
@@ -1017,11 +1027,11 @@ impl Sim {
                 tau = next;
                 dt *= slope;
                 da = slope * dnet_da;
+                n += 1;
             } else {
                 return (net - demand, dt, dnet_da);
             }
         }
-        unreachable!("a group has at least one node")
     }
 
     /// Residuals of the massless groups for trial speeds `z`.
@@ -1201,25 +1211,24 @@ impl Sim {
         norm(&r0) < 1e-6 * scale
     }
 
-    /// Evaluates the equations at time offset `shift_elapsed` (for the blend) and state
+    /// Evaluates the equations in frame `fr` (the blend at this instant) and state
     /// `x`, warm-starting and updating the massless unknowns `z`.
     fn evaluate(
         &self,
         layout: &Layout,
-        shift_elapsed: f64,
+        fr: &Frame,
         x: &[f64; MAX_STATES],
         z: &mut [f64; MAX_MASSLESS],
         failed: &mut bool,
         full: bool,
     ) -> Eval {
         let p = &self.params;
-        let fr = self.frame(layout, shift_elapsed);
-        if !self.solve_massless(layout, &fr, x, z) {
+        if !self.solve_massless(layout, fr, x, z) {
             *failed = true;
         }
-        let w = self.group_speeds(layout, &fr, x, z);
-        let omega = node_speeds(layout, &fr, &w);
-        let lt = self.link_torques(layout, &fr, x, &omega);
+        let w = self.group_speeds(layout, fr, x, z);
+        let omega = node_speeds(layout, fr, &w);
+        let lt = self.link_torques(layout, fr, x, &omega);
         let mut rec = Rec::default();
         let mut dx = [0.0; MAX_STATES];
         let mut pump_chain_torque = lt.tc_pump;
@@ -1237,7 +1246,7 @@ impl Sim {
                         let t = solve_monotone(|t| {
                             let (r, dt, _) = self.sweep(
                                 layout,
-                                &fr,
+                                fr,
                                 g,
                                 &omega,
                                 w[gi],
@@ -1248,18 +1257,18 @@ impl Sim {
                             );
                             (r, dt)
                         });
-                        self.sweep(layout, &fr, g, &omega, w[gi], t, 0.0, demand, &mut rec);
+                        self.sweep(layout, fr, g, &omega, w[gi], t, 0.0, demand, &mut rec);
                         pump_chain_torque = t;
                     }
                 }
                 GroupKind::Wheel => {
-                    let tl = self.left_torque(&fr, &lt, &omega, g);
+                    let tl = self.left_torque(fr, &lt, &omega, g);
                     drive = self
-                        .sweep(layout, &fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec)
+                        .sweep(layout, fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec)
                         .0;
                 }
                 GroupKind::Inertial => {
-                    let tl = self.left_torque(&fr, &lt, &omega, g);
+                    let tl = self.left_torque(fr, &lt, &omega, g);
                     // Without a lossy transformer inside, the balance is linear in α.
                     let lossy_inside = (g.first..g.last).any(|n| fr.f[n] != 0.0);
                     let a = if lossy_inside {
@@ -1267,7 +1276,7 @@ impl Sim {
                             let mut scratch = Rec::default();
                             let (r, _, da) = self.sweep(
                                 layout,
-                                &fr,
+                                fr,
                                 g,
                                 &omega,
                                 w[gi],
@@ -1280,17 +1289,17 @@ impl Sim {
                         })
                     } else {
                         let (r, _, da) =
-                            self.sweep(layout, &fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec);
+                            self.sweep(layout, fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec);
                         -r / da
                     };
                     if full {
-                        self.sweep(layout, &fr, g, &omega, w[gi], tl, a, demand, &mut rec);
+                        self.sweep(layout, fr, g, &omega, w[gi], tl, a, demand, &mut rec);
                     }
                     dx[g.slot] = a;
                 }
                 GroupKind::Massless => {
-                    let tl = self.left_torque(&fr, &lt, &omega, g);
-                    self.sweep(layout, &fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec);
+                    let tl = self.left_torque(fr, &lt, &omega, g);
+                    self.sweep(layout, fr, g, &omega, w[gi], tl, 0.0, demand, &mut rec);
                 }
             }
         }
@@ -1385,14 +1394,8 @@ impl Sim {
         let layout = self.layout.take().expect("initialized");
         let mut z = self.z;
         let mut failed = false;
-        let e = self.evaluate(
-            &layout,
-            self.shift.elapsed,
-            &self.x.clone(),
-            &mut z,
-            &mut failed,
-            true,
-        );
+        let fr = self.frame(&layout, self.shift.elapsed);
+        let e = self.evaluate(&layout, &fr, &self.x.clone(), &mut z, &mut failed, true);
         self.z = z;
         self.solver_failure |= failed;
         self.layout = Some(layout);
@@ -1439,6 +1442,9 @@ impl Sim {
                 k1 = None;
             }
             let elapsed0 = self.shift.elapsed;
+            // Out of a blend the frame does not depend on the time: one serves every
+            // stage and the end-of-substep evaluation (advance keeps `elapsed` then).
+            let steady = (!self.shift.shifting(&self.params)).then(|| self.frame(layout, elapsed0));
             let mut z = self.z;
             let mut failed = false;
             let mut x = self.x;
@@ -1451,28 +1457,30 @@ impl Sim {
                         *dx = d;
                         return;
                     }
-                    let e = self.evaluate(
-                        layout,
-                        elapsed0 + (t - self.time),
-                        xs,
-                        &mut z,
-                        &mut failed,
-                        false,
-                    );
+                    let blended;
+                    let fr = match &steady {
+                        Some(fr) => fr,
+                        None => {
+                            blended = self.frame(layout, elapsed0 + (t - self.time));
+                            &blended
+                        }
+                    };
+                    let e = self.evaluate(layout, fr, xs, &mut z, &mut failed, false);
                     *dx = e.dx;
                 });
             }
             self.x = x;
             self.time += h;
             self.shift.advance(&self.params, h);
-            let e = self.evaluate(
-                layout,
-                self.shift.elapsed,
-                &self.x,
-                &mut z,
-                &mut failed,
-                true,
-            );
+            let blended;
+            let fr = match &steady {
+                Some(fr) => fr,
+                None => {
+                    blended = self.frame(layout, self.shift.elapsed);
+                    &blended
+                }
+            };
+            let e = self.evaluate(layout, fr, &self.x, &mut z, &mut failed, true);
             k1 = Some(e.dx);
             self.z = z;
             if failed {
@@ -1557,22 +1565,15 @@ impl Sim {
                 probe.shift = Shift::new(gear, &self.params);
                 let mut z = z0;
                 let mut failed = false;
-                let e0 =
-                    probe.evaluate(layout, probe.shift.elapsed, &x0, &mut z, &mut failed, false);
+                let fr = probe.frame(layout, probe.shift.elapsed);
+                let e0 = probe.evaluate(layout, &fr, &x0, &mut z, &mut failed, false);
                 let mut jac = nalgebra::DMatrix::<f64>::zeros(ns, ns);
                 for col in 0..ns {
                     let d = 1e-6 * (1.0 + x0[col].abs());
                     let mut x1 = x0;
                     x1[col] += d;
                     let mut z1 = z;
-                    let e1 = probe.evaluate(
-                        layout,
-                        probe.shift.elapsed,
-                        &x1,
-                        &mut z1,
-                        &mut failed,
-                        false,
-                    );
+                    let e1 = probe.evaluate(layout, &fr, &x1, &mut z1, &mut failed, false);
                     for row in 0..ns {
                         jac[(row, col)] = (e1.dx[row] - e0.dx[row]) / d;
                     }
@@ -1649,6 +1650,7 @@ impl StableStep {
     }
 }
 
+#[inline(always)]
 fn node_speeds(layout: &Layout, fr: &Frame, w: &[f64; N_NODES]) -> [f64; N_NODES] {
     let mut omega = [0.0; N_NODES];
     for n in 0..N_NODES {

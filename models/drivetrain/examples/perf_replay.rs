@@ -1,0 +1,75 @@
+//! Profiling aid: replays the drivetrain inputs recorded in a truck run's results.csv
+//! (engine speed, wheel speed, throttle; rows held for 1 ms steps) and prints the time
+//! per step and a bit-exact checksum of the outputs, so an optimisation can be checked
+//! for identical results and measured without the co-simulation around it.
+//!
+//! `cargo run --release -p drivetrain --example perf_replay -- results.csv [reduced]`
+//! (`reduced`: every element outside the seed paper's kept set removed).
+
+use drivetrain::elements::ELEMENTS;
+use drivetrain::physics::Sim;
+
+const KEPT: [&str; 6] = [
+    "Drivetrain\\Prop_Diff\\B_churning",
+    "Drivetrain\\Transmission\\B_churning",
+    "Drivetrain\\Transmission\\T_charging",
+    "Drivetrain\\Transmission\\gear",
+    "Drivetrain\\Prop_Diff\\differential",
+    "Drivetrain\\TC\\FluidCoupling",
+];
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args
+        .get(1)
+        .ok_or("usage: perf_replay results.csv [reduced]")?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or("empty csv")?.split(',').collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or(format!("no column {n}"))
+    };
+    let (ce, cw, ct) = (
+        col("Engine.speed")?,
+        col("VehiclePitch.wheel_speed")?,
+        col("Driver.throttle")?,
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(0.0)).collect())
+        .collect();
+    let mut sim = Sim::new();
+    if args.get(2).map(String::as_str) == Some("reduced") {
+        for (i, e) in ELEMENTS.iter().enumerate() {
+            sim.removed.set(i, !KEPT.contains(&e.name));
+        }
+    }
+    sim.inputs.engine_speed = rows[0][ce];
+    sim.inputs.wheel_speed = rows[0][cw];
+    sim.inputs.throttle = rows[0][ct];
+    sim.initialize(0.0)?;
+    let mut checksum = 0.0f64;
+    let start = std::time::Instant::now();
+    let mut steps = 0usize;
+    for row in &rows[..rows.len() - 1] {
+        sim.inputs.engine_speed = row[ce];
+        sim.inputs.wheel_speed = row[cw];
+        sim.inputs.throttle = row[ct];
+        for _ in 0..10 {
+            sim.step(1e-3)?;
+            steps += 1;
+            checksum += sim.out.pump_torque + sim.out.drive_torque + sim.out.power_residual;
+        }
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    println!(
+        "{steps} steps, {:.3} us/step, checksum {checksum:.17e} bits {:016x}, activity {:.17e}, shifts {}",
+        elapsed / steps as f64 * 1e6,
+        checksum.to_bits(),
+        sim.total_activity(),
+        sim.shift.count
+    );
+    Ok(())
+}
