@@ -73,9 +73,6 @@ impl UnitInfo {
     pub fn energy(&self) -> Option<&EnergyAnnotation> {
         self.description.energy()
     }
-    fn has_parameter(&self, name: &str) -> bool {
-        self.description.variable(name).is_some()
-    }
 }
 
 impl Scenario {
@@ -515,28 +512,42 @@ pub fn state_counts(scenario: &Scenario, result: &RunResult) -> BTreeMap<String,
         .collect()
 }
 
-/// Settings that run every unit at internal step `h` (units with an `internal_step`
-/// parameter) and a communication step of at least `h`.
+/// Settings for communication step `h`: each unit with an `internal_step` parameter keeps
+/// its own default internal step when `h` is at least that (rounded down so it divides
+/// `h`), and steps once per communication step otherwise. So a large `h` saves master and
+/// call overhead without forcing a stiff unit past its own stable step.
 pub fn settings_at_step(
     scenario: &Scenario,
     base: &RunSettings,
     h: f64,
     fmus: &BTreeMap<String, PathBuf>,
 ) -> RunSettings {
-    let comm = base.step.unwrap_or(scenario.spec.experiment.step).max(h);
     let mut s = base.clone();
-    s.step = Some(comm);
+    s.step = Some(h);
     s.output_interval = Some(
         base.output_interval
-            .unwrap_or(scenario.spec.experiment.output_interval.unwrap_or(comm))
-            .max(comm),
+            .unwrap_or(scenario.spec.experiment.output_interval.unwrap_or(h))
+            .max(h),
     );
     s.fmus = fmus.clone();
     for u in &scenario.units {
-        if u.has_parameter("internal_step") {
-            s.set
-                .push((format!("{}.internal_step", u.name), Value::Real(h)));
-        }
+        // The FMU actually used (a regenerated one may suggest another default).
+        let description = fmus.get(&u.name).and_then(|p| read_description(p).ok());
+        let md = description.as_ref().unwrap_or(&u.description);
+        let Some(default) = md
+            .variable("internal_step")
+            .and_then(|v| v.as_real())
+            .and_then(|r| r.start)
+        else {
+            continue;
+        };
+        let internal = if h > default {
+            h / (h / default - 1e-9).ceil()
+        } else {
+            h
+        };
+        s.set
+            .push((format!("{}.internal_step", u.name), Value::Real(internal)));
     }
     s
 }
@@ -592,7 +603,7 @@ pub fn largest_stable_step(
                     None => "outputs of interest not comparable (non-finite)".to_string(),
                 }
             }
-            Err(e) => format!("failed: {}", first_line(&e.to_string())),
+            Err(e) => format!("failed: {}", one_line(&e.to_string())),
         };
         let stop = best.is_some();
         tried.push((h, outcome));
@@ -613,8 +624,18 @@ pub fn largest_stable_step(
     })
 }
 
-fn first_line(s: &str) -> &str {
-    s.lines().next().unwrap_or(s)
+/// A multi-line error (a unit failure with its log lines) as one short line.
+fn one_line(s: &str) -> String {
+    let joined: Vec<&str> = s
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && *l != "the unit's log:")
+        .collect();
+    let text = joined.join(" | ");
+    match text.char_indices().nth(400) {
+        Some((i, _)) => format!("{}...", &text[..i]),
+        None => text,
+    }
 }
 
 /// Wall times of two setups measured side by side: `rounds` alternating runs, the
