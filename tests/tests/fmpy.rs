@@ -96,3 +96,35 @@ fn every_packaged_fmu_runs_standalone_in_fmpy() {
         assert!(fields[1].parse::<usize>().unwrap() > 10, "{line}");
     }
 }
+
+#[test]
+fn fmpy_and_our_importer_agree_on_every_packaged_fmu() {
+    use model_description::{Causality, VariableKind};
+    for path in common::all_fmus() {
+        let fmu = Fmu::open(&path).unwrap();
+        let md = fmu.description();
+        let name = md.model_name.clone();
+        let step = md
+            .default_experiment
+            .as_ref()
+            .and_then(|d| d.step_size)
+            .unwrap_or(1e-3);
+        let outputs: Vec<String> = md
+            .model_variables
+            .variables
+            .iter()
+            .filter(|v| {
+                v.causality == Some(Causality::Output) && matches!(v.kind, VariableKind::Real(_))
+            })
+            .map(|v| v.name.clone())
+            .collect();
+        let vars: Vec<&str> = outputs.iter().map(String::as_str).collect();
+        let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
+        let diff = fmpy_vs_ours(&stem, &[], &vars, 200.0 * step, step);
+        assert!(
+            diff <= 1e-12,
+            "{name}: max |fmpy - ours| = {diff:e} over {} outputs",
+            vars.len()
+        );
+    }
+}
