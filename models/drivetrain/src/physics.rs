@@ -1213,6 +1213,7 @@ impl Sim {
 
     /// Evaluates the equations in frame `fr` (the blend at this instant) and state
     /// `x`, warm-starting and updating the massless unknowns `z`.
+    #[inline(always)]
     fn evaluate(
         &self,
         layout: &Layout,
