@@ -1070,6 +1070,8 @@ impl Sim {
         let mut wdot;
         let mut lambda = [0.0; MAX_CONSTRAINTS];
         let mut iteration = 0;
+        // Physical accelerations of the last iteration, when it needed them.
+        let mut pdot_last = None;
         loop {
             for i in 0..2 {
                 if cfg.massless_wheel[i] {
@@ -1101,6 +1103,7 @@ impl Sim {
             let need_lambda = any_rigid || cfg.no_slip[0] || cfg.no_slip[1];
             if need_lambda {
                 let pdot = cfg.physical(&wdot);
+                pdot_last = Some(pdot);
                 let mp = mat_vec(&cfg.m_full, &pdot);
                 let mut res = [0.0; NP];
                 for j in 0..NP {
@@ -1126,7 +1129,7 @@ impl Sim {
                 break;
             }
         }
-        let pdot = cfg.physical(&wdot);
+        let pdot = pdot_last.unwrap_or_else(|| cfg.physical(&wdot));
         let mut ev = Eval {
             p,
             q,
