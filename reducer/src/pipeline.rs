@@ -499,6 +499,15 @@ pub fn write_reduced_system(
     Ok(path)
 }
 
+/// The units without continuous states in a count from [`state_counts`].
+pub fn stateless_units(counts: &BTreeMap<String, i64>) -> BTreeSet<String> {
+    counts
+        .iter()
+        .filter(|(_, n)| **n == 0)
+        .map(|(u, _)| u.clone())
+        .collect()
+}
+
 /// Continuous-state counts per unit from a run (the units' `statesVariable`).
 pub fn state_counts(scenario: &Scenario, result: &RunResult) -> BTreeMap<String, i64> {
     scenario
@@ -515,12 +524,14 @@ pub fn state_counts(scenario: &Scenario, result: &RunResult) -> BTreeMap<String,
 /// Settings for communication step `h`: each unit with an `internal_step` parameter keeps
 /// its own default internal step when `h` is at least that (rounded down so it divides
 /// `h`), and steps once per communication step otherwise. So a large `h` saves master and
-/// call overhead without forcing a stiff unit past its own stable step.
+/// call overhead without forcing a stiff unit past its own stable step. Units in
+/// `stateless` (no continuous states: nothing to be stable) step once per `h`.
 pub fn settings_at_step(
     scenario: &Scenario,
     base: &RunSettings,
     h: f64,
     fmus: &BTreeMap<String, PathBuf>,
+    stateless: &BTreeSet<String>,
 ) -> RunSettings {
     let mut s = base.clone();
     s.step = Some(h);
@@ -541,7 +552,7 @@ pub fn settings_at_step(
         else {
             continue;
         };
-        let internal = if h > default {
+        let internal = if h > default && !stateless.contains(&u.name) {
             h / (h / default - 1e-9).ceil()
         } else {
             h
@@ -552,9 +563,9 @@ pub fn settings_at_step(
     s
 }
 
-/// The candidate internal steps of the stable-step search (s).
-pub const STEP_LADDER: [f64; 12] = [
-    1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2,
+/// The candidate communication steps of the stable-step search (s).
+pub const STEP_LADDER: [f64; 14] = [
+    1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 1e-1, 2e-1,
 ];
 
 /// Result of the stable-step search of one system.
@@ -577,6 +588,7 @@ pub fn largest_stable_step(
     scenario: &Scenario,
     base: &RunSettings,
     fmus: &BTreeMap<String, PathBuf>,
+    stateless: &BTreeSet<String>,
     reference: &RunResult,
     tolerance: f64,
 ) -> Result<StableStep, ReduceError> {
@@ -585,7 +597,7 @@ pub fn largest_stable_step(
     // From the largest step down: unstable large steps fail fast and cost few steps, and
     // the first success is the answer, so the expensive tiny steps are rarely run.
     for &h in STEP_LADDER.iter().rev() {
-        let settings = settings_at_step(scenario, base, h, fmus);
+        let settings = settings_at_step(scenario, base, h, fmus, stateless);
         let outcome = match run(
             scenario,
             &settings,

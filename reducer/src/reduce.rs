@@ -345,10 +345,13 @@ pub fn reduce(
         reduced_real_time_factor: simulated / tr,
     });
     let stable_steps = if options.stable_step_search {
+        let stateless_full = pipeline::stateless_units(&evaluation.states_full);
+        let stateless_reduced = pipeline::stateless_units(&evaluation.states_reduced);
         let sf = pipeline::largest_stable_step(
             &scenario,
             &options.settings,
             &BTreeMap::new(),
+            &stateless_full,
             &full,
             options.stable_step_tolerance,
         )?;
@@ -356,11 +359,24 @@ pub fn reduce(
             &scenario,
             &options.settings,
             &fmus,
+            &stateless_reduced,
             &full,
             options.stable_step_tolerance,
         )?;
-        let a = pipeline::settings_at_step(&scenario, &options.settings, sf.step, &BTreeMap::new());
-        let b = pipeline::settings_at_step(&scenario, &options.settings, sr.step, &fmus);
+        let a = pipeline::settings_at_step(
+            &scenario,
+            &options.settings,
+            sf.step,
+            &BTreeMap::new(),
+            &stateless_full,
+        );
+        let b = pipeline::settings_at_step(
+            &scenario,
+            &options.settings,
+            sr.step,
+            &fmus,
+            &stateless_reduced,
+        );
         let (tf, tr) =
             pipeline::time_side_by_side((&scenario, &a), (&scenario, &b), options.timing_rounds)?;
         timing.push(Timing {
