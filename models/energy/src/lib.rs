@@ -301,7 +301,10 @@ mod tests {
         assert_eq!(interp1(&xs, &ys, 0.5), 5.0);
         assert_eq!(interp1(&xs, &ys, 1.5), 5.0);
         assert_eq!(interp1(&xs, &ys, 3.0), 0.0);
-        assert!(interp1(&xs, &ys, f64::NAN).is_nan(), "NaN in, NaN out: no panic");
+        assert!(
+            interp1(&xs, &ys, f64::NAN).is_nan(),
+            "NaN in, NaN out: no panic"
+        );
     }
 
     #[test]
