@@ -73,8 +73,9 @@ pub struct ReduceArgs {
     /// Skip the search for each system's largest stable step (faster).
     #[arg(long)]
     pub no_stable_step: bool,
-    /// Normalised-RMS bound of the stable-step search.
-    #[arg(long, default_value_t = 0.25)]
+    /// Normalised-RMS bound (vs the full model at the system file's step) of the
+    /// stable-step search: a step is stable when every output of interest stays within it.
+    #[arg(long, default_value_t = 0.05)]
     pub stable_tolerance: f64,
     /// Timing rounds (side by side, fastest kept).
     #[arg(long, default_value_t = 3)]

@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         window: None,
         settings: RunSettings::default(),
         stable_step_search: true,
-        stable_step_tolerance: 0.25,
+        stable_step_tolerance: 0.05,
         timing_rounds: 2,
         expected_kept: Vec::new(),
     };
