@@ -183,3 +183,43 @@ fn automatic_search_stops_before_a_target_breaks() {
     );
     assert!(report.auto_steps.iter().any(|s| !s.meets_targets));
 }
+
+#[test]
+fn several_scenarios_combine_and_report_where_they_disagree() {
+    let shake = system("two-mass-shake");
+    let report = reducer::activity(
+        &[system("two-mass"), shake],
+        &RunSettings::default(),
+        None,
+        Threshold::new(99.22).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(report.scenarios.len(), 2);
+    let k_index: Vec<f64> = report
+        .scenarios
+        .iter()
+        .map(|s| s.ranking.get("TwoMass\\K").unwrap().activity_index)
+        .collect();
+    assert!(
+        k_index[0] < 0.01 && k_index[1] > 1.0,
+        "the spring matters only when shaken: {k_index:?}"
+    );
+    let k = report
+        .combined
+        .iter()
+        .find(|e| e.element == "TwoMass\\K")
+        .unwrap();
+    assert_eq!(k.kept, [false, true]);
+    assert!(k.kept_combined, "kept if any scenario needs it");
+    assert!(
+        report.disagreements.contains(&"TwoMass\\K".to_string()),
+        "{:?}",
+        report.disagreements
+    );
+    let m1 = report
+        .combined
+        .iter()
+        .find(|e| e.element == "TwoMass\\M1")
+        .unwrap();
+    assert_eq!(m1.kept, [true, true]);
+}

@@ -171,3 +171,108 @@ fn euler_converges_to_rk4_as_the_internal_step_shrinks() {
         "Euler at 1.25e-5 s within 5 cm/s of RK4: {fine}"
     );
 }
+
+#[test]
+fn mora_at_99_22_percent_reduces_the_truck_and_reports_differences_from_the_paper() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let expected: Vec<String> =
+        std::fs::read_to_string(root.join("systems/class6-truck/paper-kept.txt"))
+            .unwrap()
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .map(str::to_string)
+            .collect();
+    let options = reducer::ReduceOptions {
+        threshold: reducer::ranking::Threshold::new(99.22).unwrap(),
+        targets: Vec::new(),
+        window: None,
+        settings: reducer::RunSettings::default(),
+        stable_step_search: false,
+        stable_step_tolerance: 0.05,
+        timing_rounds: 1,
+        expected_kept: expected.clone(),
+    };
+    truck();
+    let out = tempfile::tempdir().unwrap();
+    let report = reducer::reduce(
+        &root.join("systems/class6-truck/system.toml"),
+        &options,
+        out.path(),
+    )
+    .unwrap();
+    assert_eq!(report.ranking.elements.len(), 55);
+    // The most active elements are longitudinal; vertical and pitch elements are near the bottom.
+    let top5: Vec<&str> = report
+        .ranking
+        .elements
+        .iter()
+        .take(5)
+        .map(|e| e.element.as_str())
+        .collect();
+    assert!(top5.contains(&"VehiclePitch\\body\\Mx"), "{top5:?}");
+    let rank_of = |n: &str| report.ranking.get(n).unwrap().rank;
+    assert!(rank_of("VehiclePitch\\body\\J") > 30 && rank_of("VehiclePitch\\body\\My") > 30);
+    // The least active are the dampers of the flexible drivetrain shafts (as in the paper).
+    let bottom: Vec<&str> = report
+        .ranking
+        .elements
+        .iter()
+        .rev()
+        .take(5)
+        .map(|e| e.element.as_str())
+        .collect();
+    assert!(
+        bottom
+            .iter()
+            .all(|e| e.starts_with("Drivetrain\\") && e.contains("\\B")),
+        "{bottom:?}"
+    );
+    // Most of the drivetrain's storage elements go, as in the paper.
+    assert!(
+        (30..=40).contains(&report.removed.len()),
+        "{} removed",
+        report.removed.len()
+    );
+    assert_eq!(
+        report.evaluation.states_reduced["Drivetrain"], 0,
+        "no drivetrain states"
+    );
+    assert!(
+        report.removed.iter().any(|e| e == "VehiclePitch\\body\\J")
+            && report.removed.iter().any(|e| e == "VehiclePitch\\body\\My")
+    );
+    // Every expected-kept element we removed is reported with its activity, not hidden.
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    for e in &expected {
+        if report.removed.contains(e) {
+            assert!(
+                report.differences_from_expected.iter().any(|(n, _)| n == e),
+                "{e} removed but not reported"
+            );
+            assert!(md.contains(e.as_str()));
+        }
+    }
+    // The reduced truck still predicts what the system file says matters.
+    let speed = report
+        .evaluation
+        .comparison
+        .get("VehiclePitch.speed")
+        .unwrap();
+    assert!(speed.rms < 0.5 * MPH, "speed RMS {} mph", speed.rms / MPH);
+    let fuel = report
+        .evaluation
+        .comparison
+        .get("Engine.fuel_mass")
+        .unwrap();
+    assert!(
+        fuel.final_rel.abs() < 0.01,
+        "fuel error {} %",
+        100.0 * fuel.final_rel
+    );
+    // Regenerated FMUs are valid by our rules.
+    for u in &report.units {
+        let fmu = fmu_import::Fmu::open(u.fmu.as_ref().unwrap()).unwrap();
+        assert!(fmu.description().validate().is_empty(), "{}", u.unit);
+    }
+}
