@@ -83,18 +83,8 @@ impl FmuModel for Dahlquist {
     }
 
     fn exit_initialization(&mut self, _start_time: f64) -> Result<(), ModelError> {
-        self.scheme = Integrator::from_code(self.integrator).ok_or_else(|| {
-            ModelError::Error(format!(
-                "integrator = {} (expected 0 = Euler or 1 = RK4)",
-                self.integrator
-            ))
-        })?;
-        if !(self.internal_step > 0.0) {
-            return Err(ModelError::Error(format!(
-                "internal_step = {} s (expected > 0)",
-                self.internal_step
-            )));
-        }
+        self.scheme = Integrator::from_parameters(self.integrator, self.internal_step)
+            .map_err(ModelError::Error)?;
         self.x = self.x0;
         self.der_x = -self.k * self.x;
         Ok(())

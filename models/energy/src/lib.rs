@@ -172,6 +172,17 @@ impl Integrator {
             _ => None,
         }
     }
+    /// Checks the `integrator` and `internal_step` parameters of a unit; the message names
+    /// the parameter, its value and what is expected.
+    pub fn from_parameters(code: i32, internal_step: f64) -> Result<Self, String> {
+        let scheme = Self::from_code(code)
+            .ok_or_else(|| format!("integrator = {code} (expected 0 = Euler or 1 = RK4)"))?;
+        if !(internal_step > 0.0 && internal_step.is_finite()) {
+            return Err(format!("internal_step = {internal_step} s (expected > 0)"));
+        }
+        Ok(scheme)
+    }
+
     /// The FMI Integer code.
     pub fn code(self) -> i32 {
         match self {

@@ -254,12 +254,8 @@ impl FmuModel for TwoMass {
     }
 
     fn exit_initialization(&mut self, _start: f64) -> Result<(), ModelError> {
-        self.scheme = Integrator::from_code(self.integrator).ok_or_else(|| {
-            ModelError::Error(format!(
-                "integrator = {} (expected 0 = Euler or 1 = RK4)",
-                self.integrator
-            ))
-        })?;
+        self.scheme = Integrator::from_parameters(self.integrator, self.internal_step)
+            .map_err(ModelError::Error)?;
         let mut config = RemovalSet::NONE;
         for (i, r) in self.removed.iter().enumerate() {
             config.set(i, *r);
