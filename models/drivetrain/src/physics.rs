@@ -1234,7 +1234,36 @@ impl Sim {
         let mut dx = [0.0; MAX_STATES];
         let mut pump_chain_torque = lt.tc_pump;
         let mut drive = 0.0;
-        for (gi, g) in layout.groups().iter().enumerate() {
+        let mut groups = layout.groups();
+        if full && layout.n_groups == N_NODES && layout.n_massless == 0 {
+            // Every node its own group, nodes 1..7 inertial: the loop below without the
+            // dispatch (same operations in the same order; churn evaluated once per node).
+            for n in 1..=WHEEL {
+                let g = &layout.groups[n];
+                let tau = self.left_torque(fr, &lt, &omega, g);
+                let ch = self.churn(layout, fr, n, omega[n]);
+                let a = if n < WHEEL {
+                    let acc = fr.rho[n] * 0.0 + fr.rho_dot[n] * w[n];
+                    let net = tau - ch - layout.j[n] * acc;
+                    let dnet_da = 0.0 - layout.j[n] * fr.rho[n];
+                    -(net - lt.spring[n]) / dnet_da
+                } else {
+                    0.0
+                };
+                let acc = fr.rho[n] * a + fr.rho_dot[n] * w[n];
+                let net = tau - ch - layout.j[n] * acc;
+                rec.net[n] = net;
+                rec.churn[n] = ch;
+                rec.alpha[n] = acc;
+                if n < WHEEL {
+                    dx[g.slot] = a;
+                } else {
+                    drive = net - 0.0;
+                }
+            }
+            groups = &[];
+        }
+        for (gi, g) in groups.iter().enumerate() {
             if !full && g.kind != GroupKind::Inertial {
                 // Inside the integrator's stages only the accelerations matter.
                 continue;
@@ -1390,6 +1419,46 @@ impl Sim {
         }
     }
 
+    /// The state derivatives when every node is its own group and nodes 1..7 are all
+    /// inertial (no compliance, coupling or inertia removed): the `full = false` path of
+    /// [`Sim::evaluate`] without the group dispatch, the same operations in the same
+    /// order (so bit-identical), for the integrator's stages.
+    #[inline(always)]
+    fn chain_derivatives(
+        &self,
+        layout: &Layout,
+        fr: &Frame,
+        x: &[f64; MAX_STATES],
+    ) -> [f64; MAX_STATES] {
+        let mut w = [0.0; N_NODES];
+        w[PUMP] = self.inputs.engine_speed / fr.rho[PUMP];
+        for n in 1..WHEEL {
+            w[n] = x[layout.groups[n].slot];
+        }
+        w[WHEEL] = self.inputs.wheel_speed;
+        let mut omega = [0.0; N_NODES];
+        for n in 0..N_NODES {
+            omega[n] = fr.rho[n] * w[n];
+        }
+        let lt = self.link_torques(layout, fr, x, &omega);
+        let mut dx = [0.0; MAX_STATES];
+        for n in 1..WHEEL {
+            let g = &layout.groups[n];
+            let tau = self.left_torque(fr, &lt, &omega, g);
+            // sweep() over the single node with α = 0, then α = −r / (dr/dα).
+            let ch = self.churn(layout, fr, n, omega[n]);
+            let acc = fr.rho[n] * 0.0 + fr.rho_dot[n] * w[n];
+            let net = tau - ch - layout.j[n] * acc;
+            let dnet_da = 0.0 - layout.j[n] * fr.rho[n];
+            let r = net - lt.spring[n];
+            dx[g.slot] = -r / dnet_da;
+        }
+        for l in 1..N_LINKS {
+            dx[layout.spring_slot[l]] = lt.twist_rate[l];
+        }
+        dx
+    }
+
     /// Evaluates at the current state (updates the massless warm start).
     pub fn evaluate_now(&mut self) -> Eval {
         let layout = self.layout.take().expect("initialized");
@@ -1435,6 +1504,9 @@ impl Sim {
         // Derivative at the current state from the previous substep's final evaluation
         // (same inputs, same state): the first stage of the next substep reuses it.
         let mut k1: Option<[f64; MAX_STATES]> = None;
+        // Out of a blend the frame does not depend on the time: one serves every stage
+        // and end-of-substep evaluation (advance keeps `elapsed` then) until a shift.
+        let mut steady: Option<Frame> = None;
         for _ in 0..n {
             if self
                 .shift
@@ -1443,15 +1515,18 @@ impl Sim {
                 k1 = None;
             }
             let elapsed0 = self.shift.elapsed;
-            // Out of a blend the frame does not depend on the time: one serves every
-            // stage and the end-of-substep evaluation (advance keeps `elapsed` then).
-            let steady = (!self.shift.shifting(&self.params)).then(|| self.frame(layout, elapsed0));
+            if self.shift.shifting(&self.params) {
+                steady = None;
+            } else if steady.is_none() {
+                steady = Some(self.frame(layout, elapsed0));
+            }
             let mut z = self.z;
             let mut failed = false;
             let mut x = self.x;
             let ns = layout.n_states;
             if ns > 0 {
                 let integrator = self.integrator;
+                let separate_nodes = layout.n_groups == N_NODES && layout.n_massless == 0;
                 let mut first = k1.take();
                 integrator.step(ns, self.time, &mut x, h, |t, xs, dx| {
                     if let Some(d) = first.take() {
@@ -1466,6 +1541,10 @@ impl Sim {
                             &blended
                         }
                     };
+                    if separate_nodes {
+                        *dx = self.chain_derivatives(layout, fr, xs);
+                        return;
+                    }
                     let e = self.evaluate(layout, fr, xs, &mut z, &mut failed, false);
                     *dx = e.dx;
                 });
@@ -1508,7 +1587,7 @@ impl Sim {
             self.energy_dissipated += 0.5 * h * (self.out.dissipation + e.dissipation);
             self.residual_activity +=
                 energy::abs_trapezoid(self.out.power_residual, e.power_residual, h);
-            for (m, pw) in self.meters.iter_mut().zip(e.power) {
+            for (m, &pw) in self.meters.iter_mut().zip(&e.power) {
                 m.record(pw, h);
             }
             self.store_outputs(&e);
