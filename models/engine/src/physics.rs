@@ -404,8 +404,13 @@ impl EngineSim {
             let omega0 = self.x[OMEGA];
             let mut x = self.x;
             let this = &*self;
+            // `now` is the evaluation at this state with these inputs: the first stage.
+            let mut first = Some(self.now.dx);
             self.integrator.step(N_X, 0.0, &mut x, h, |_, x, dx| {
-                *dx = this.eval(x, &inputs).dx
+                *dx = match first.take() {
+                    Some(d) => d,
+                    None => this.eval(x, &inputs).dx,
+                }
             });
             if x.iter().any(|v| !v.is_finite()) {
                 return Err(format!(
