@@ -34,11 +34,9 @@ fn fmus() -> Option<PathBuf> {
 }
 
 fn system(fmus: &Path, algorithm: &str, threads: usize) -> System {
-    let dir = std::env::temp_dir().join(format!(
-        "orch-fmus-{}-{algorithm}-{threads}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).unwrap();
+    // The table is read while the system is built, so the folder can go right after.
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path().to_path_buf();
     std::fs::write(dir.join("tq.csv"), "time,torque\n0,1\n10,1\n").unwrap();
     let text = format!(
         r#"

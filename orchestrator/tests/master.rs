@@ -367,8 +367,8 @@ fn overrides_final_values_and_rerun() {
 
 #[test]
 fn tables_drive_inputs_with_interpolation() {
-    let dir = std::env::temp_dir().join(format!("orch-table-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path().to_path_buf();
     std::fs::write(dir.join("cycle.csv"), "time,speed_ref\n0,0\n1,10\n2,10\n").unwrap();
     let text = r#"
 [experiment]

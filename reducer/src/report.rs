@@ -100,6 +100,7 @@ pub fn activity_figure(
     chart
         .configure_mesh()
         .y_desc("activity index (%)")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
         .x_desc("rank")
         .draw()
         .map_err(|e| plot_err(path, e))?;
