@@ -55,6 +55,37 @@ pub struct SystemSpec {
     /// Variables a reduction must preserve (read by the reducer).
     #[serde(default)]
     pub outputs_of_interest: OutputsOfInterest,
+    /// Energy elements of units whose FMUs do not declare them (third-party FMUs), by
+    /// effort and flow variables; the reducer integrates their activity from the samples.
+    #[serde(default)]
+    pub elements: Vec<SampledElementSpec>,
+}
+
+/// `[[elements]]`: an energy element declared in the system file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampledElementSpec {
+    /// Unit (instance) name.
+    pub unit: String,
+    /// Element name, e.g. `Pump\Seal`.
+    pub name: String,
+    /// Bond-graph kind (`inertia`, `compliance`, `resistance`, ...), default resistance.
+    #[serde(default = "resistance")]
+    pub kind: model_description::ElementKind,
+    /// Energy domain, default rotational.
+    #[serde(default = "rotational")]
+    pub domain: model_description::EnergyDomain,
+    /// Effort variable of the unit.
+    pub effort: String,
+    /// Flow variable of the unit.
+    pub flow: String,
+}
+
+fn resistance() -> model_description::ElementKind {
+    model_description::ElementKind::Resistance
+}
+fn rotational() -> model_description::EnergyDomain {
+    model_description::EnergyDomain::Rotational
 }
 
 /// `[experiment]`.

@@ -813,18 +813,22 @@ impl System {
             }
             Some(patterns) => {
                 for p in patterns {
-                    let before = chosen.len();
+                    // A pattern matching only variables an earlier pattern already chose
+                    // is fine; one matching nothing at all is a mistake.
+                    let mut matched = false;
                     for (ui, u) in self.units.iter().enumerate() {
                         for (vi, v) in u.iface.variables.iter().enumerate() {
                             if v.ty != VarType::String
                                 && glob_match(p, &format!("{}.{}", u.name, v.name))
-                                && !chosen.contains(&(ui, vi))
                             {
-                                chosen.push((ui, vi));
+                                matched = true;
+                                if !chosen.contains(&(ui, vi)) {
+                                    chosen.push((ui, vi));
+                                }
                             }
                         }
                     }
-                    if chosen.len() == before
+                    if !matched
                         && !self
                             .bonds
                             .iter()

@@ -55,6 +55,9 @@ pub struct Scenario {
     pub base_dir: PathBuf,
     /// Each unit's FMU description, by unit name (in system order).
     pub units: Vec<UnitInfo>,
+    /// Elements declared in the system file (`[[elements]]`), by unit index: their
+    /// activity is integrated from sampled effort and flow.
+    pub declared: Vec<(usize, model_description::EnergyElement)>,
 }
 
 /// One unit of a scenario.
@@ -99,11 +102,44 @@ impl Scenario {
                 description,
             });
         }
+        let mut declared = Vec::new();
+        for e in &spec.elements {
+            let at = format!("{}: [[elements]] '{}'", path.display(), e.name);
+            let index = units
+                .iter()
+                .position(|u| u.name == e.unit)
+                .ok_or_else(|| ReduceError::Invalid(format!("{at}: unknown unit '{}'", e.unit)))?;
+            for var in [&e.effort, &e.flow] {
+                if units[index].description.variable(var).is_none() {
+                    return Err(ReduceError::Invalid(format!(
+                        "{at}: unit '{}' has no variable '{var}'",
+                        e.unit
+                    )));
+                }
+            }
+            declared.push((
+                index,
+                model_description::EnergyElement {
+                    name: e.name.clone(),
+                    kind: e.kind,
+                    domain: e.domain,
+                    power: None,
+                    activity: None,
+                    effort: Some(e.effort.clone()),
+                    flow: Some(e.flow.clone()),
+                    removal: Removal::NotRemovable,
+                    remove_parameter: None,
+                    parameters: None,
+                    boundary_port: None,
+                },
+            ));
+        }
         Ok(Scenario {
             path: path.to_path_buf(),
             spec,
             base_dir,
             units,
+            declared,
         })
     }
 
@@ -130,6 +166,7 @@ impl Scenario {
                     .into_iter()
                     .flat_map(move |e| e.elements.iter().map(move |el| (u, el)))
             })
+            .chain(self.declared.iter().map(|(i, e)| (&self.units[*i], e)))
             .collect()
     }
 }
@@ -158,7 +195,11 @@ pub fn run(
 ) -> Result<RunResult, ReduceError> {
     let mut spec = scenario.spec.clone();
     let mut record: Vec<String> = scenario.outputs_of_interest().to_vec();
-    record.extend(extra.iter().cloned());
+    for pattern in extra {
+        if !record.contains(pattern) {
+            record.push(pattern.clone());
+        }
+    }
     spec.record.variables = Some(record);
     spec.record.bond_powers = false;
     let mut set = settings.set.clone();

@@ -223,3 +223,48 @@ fn several_scenarios_combine_and_report_where_they_disagree() {
         .unwrap();
     assert_eq!(m1.kept, [true, true]);
 }
+
+#[test]
+fn elements_declared_in_the_system_file_are_integrated_from_samples() {
+    let (ranking, result) = reducer::pipeline::rank(
+        &reducer::Scenario::load(&system("rotor-sampled")).unwrap(),
+        &RunSettings::default(),
+        None,
+    )
+    .unwrap();
+    let shaft = ranking
+        .get("Rotor\\Shaft")
+        .expect("the declared element is ranked");
+    assert!(shaft.sampled && !shaft.removable);
+    // Constant positive torque: integral |torque * speed| = the energy through the port.
+    let port = result.final_value("Rotor.port_energy").unwrap();
+    assert!(
+        (shaft.activity_j - port).abs() < 1e-3 * port,
+        "sampled {} vs port {port}",
+        shaft.activity_j
+    );
+    // A declared element naming a variable the unit lacks is refused with file and name.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(system("rotor-sampled"))
+        .unwrap()
+        .replace("flow = \"speed\"", "flow = \"omega\"");
+    let bad = dir.path().join("system.toml");
+    std::fs::write(
+        &bad,
+        text.replace(
+            "../../../target",
+            &format!("{}/../target", env!("CARGO_MANIFEST_DIR")),
+        ),
+    )
+    .unwrap();
+    std::fs::copy(
+        system("rotor-sampled").with_file_name("torque.csv"),
+        dir.path().join("torque.csv"),
+    )
+    .unwrap();
+    let err = reducer::Scenario::load(&bad).unwrap_err().to_string();
+    assert!(
+        err.contains("[[elements]] 'Rotor\\Shaft'") && err.contains("no variable 'omega'"),
+        "{err}"
+    );
+}
