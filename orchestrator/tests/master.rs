@@ -458,3 +458,31 @@ fn a_discarded_step_is_redone_smaller_when_states_can_be_restored() {
         Ok(_) => panic!("expected the discard to stop the run"),
     }
 }
+
+#[test]
+fn record_patterns_may_overlap_but_not_match_nothing() {
+    // Regression: a pattern whose variables an earlier pattern already chose was reported
+    // as "matches no variable" (the reducer records outputs of interest and more).
+    let overlapping = two_inertias("gauss-seidel", 1e-3, 0.01).replace(
+        r#"variables = ["A.*", "B.*"]"#,
+        r#"variables = ["A.*", "A.speed", "B.*"]"#,
+    );
+    let r = build(&overlapping)
+        .unwrap()
+        .run(RunOptions::default())
+        .unwrap();
+    assert_eq!(
+        r.names.iter().filter(|n| n.as_str() == "A.speed").count(),
+        1,
+        "recorded once"
+    );
+    let typo = two_inertias("gauss-seidel", 1e-3, 0.01).replace(
+        r#"variables = ["A.*", "B.*"]"#,
+        r#"variables = ["A.*", "A.sped"]"#,
+    );
+    let message = problems(&typo);
+    assert!(
+        message.contains("pattern 'A.sped' matches no variable"),
+        "{message}"
+    );
+}
