@@ -74,7 +74,7 @@ pub fn activity_figure(
     path: &Path,
 ) -> Result<(), ReduceError> {
     let n = r.elements.len().max(1);
-    let root = BitMapBackend::new(path, (1400, 700)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1400, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let min_index = r
         .elements
@@ -145,7 +145,8 @@ pub fn activity_figure(
     // Element names, rotated, under the chart.
     let step = 1300.0 / n as f64;
     for (i, e) in r.elements.iter().enumerate() {
-        let style = ("sans-serif", 11)
+        // 14 px: smaller sizes of this rasteriser drop the glyph J (as in `Engine\J`).
+        let style = ("sans-serif", 14)
             .into_font()
             .transform(FontTransform::Rotate90)
             .color(&BLACK);
