@@ -821,6 +821,26 @@ fn write_summary(
     Ok(())
 }
 
+/// Units of the columns of a results CSV, from the sidecar `proper` writes beside it
+/// (`units.csv` for `run`, `<file>.units.csv` for `simulate`); empty when there is none.
+fn sidecar_units(csv_path: &Path) -> std::collections::HashMap<String, String> {
+    let candidates = [
+        csv_path.with_file_name("units.csv"),
+        PathBuf::from(format!("{}.units.csv", csv_path.display())),
+        csv_path.with_extension("units.csv"),
+    ];
+    candidates
+        .iter()
+        .find_map(|p| csv::Reader::from_path(p).ok())
+        .map(|mut r| {
+            r.records()
+                .filter_map(Result::ok)
+                .filter_map(|rec| Some((rec.get(0)?.to_string(), rec.get(1)?.to_string())))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 fn plot_csv(csv_path: &Path, vars: &[String], out: &Path, force: bool) -> Result<(), Failure> {
     output::check_file(out, force)?;
     let mut reader = csv::Reader::from_path(csv_path)
@@ -874,7 +894,22 @@ fn plot_csv(csv_path: &Path, vars: &[String], out: &Path, force: bool) -> Result
             c.push(num(i)?);
         }
     }
-    let series: Vec<(String, Vec<f64>)> = vars.iter().cloned().zip(cols).collect();
+    // Display units at the edge: m/s as mph, rad/s as rpm, when the sidecar names units.
+    let units = sidecar_units(csv_path);
+    let series: Vec<(String, Vec<f64>)> = vars
+        .iter()
+        .zip(cols)
+        .map(|(name, values)| match units.get(name) {
+            Some(unit) if !unit.is_empty() => {
+                let (shown, factor) = reducer::report::display_unit(unit);
+                (
+                    format!("{name} ({shown})"),
+                    values.into_iter().map(|v| v * factor).collect(),
+                )
+            }
+            _ => (name.clone(), values),
+        })
+        .collect();
     plot::plot(out, &time, &series).map_err(|m| Failure {
         code: if m.contains("must end in") { 2 } else { 3 },
         message: m,

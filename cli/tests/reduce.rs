@@ -230,3 +230,29 @@ fn bad_input_exits_2_with_a_clear_message() {
         "mine"
     );
 }
+
+#[test]
+fn plot_shows_display_units_from_the_units_sidecar() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let o = proper(&["run", &system(), "--out", run.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let svg = dir.path().join("v.svg");
+    let o = proper(&[
+        "plot",
+        run.join("results.csv").to_str().unwrap(),
+        "-y",
+        "TwoMass.v1",
+        "-y",
+        "TwoMass.x1",
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let figure = std::fs::read_to_string(&svg).unwrap();
+    assert!(figure.contains("TwoMass.v1 (mph)"), "velocity shown in mph");
+    assert!(
+        figure.contains("TwoMass.x1 (m)"),
+        "SI units without a display unit stay as they are"
+    );
+}
