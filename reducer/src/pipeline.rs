@@ -195,11 +195,7 @@ pub fn run(
 ) -> Result<RunResult, ReduceError> {
     let mut spec = scenario.spec.clone();
     let mut record: Vec<String> = scenario.outputs_of_interest().to_vec();
-    for pattern in extra {
-        if !record.contains(pattern) {
-            record.push(pattern.clone());
-        }
-    }
+    record.extend(extra.iter().cloned());
     spec.record.variables = Some(record);
     spec.record.bond_powers = false;
     let mut set = settings.set.clone();

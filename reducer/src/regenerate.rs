@@ -301,8 +301,14 @@ pub fn regenerate_fmu(
         resources,
     };
 
-    // Write to a scratch file first and check the unit accepts the removal set.
-    let scratch_dir = tempfile::tempdir().map_err(|e| io(out, e.to_string()))?;
+    // Package once, into a scratch file beside `out` (same file system), check the unit
+    // accepts the removal set, then rename it into place: a refused set writes nothing.
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e.to_string()))?;
+    let scratch_dir = tempfile::tempdir_in(dir).map_err(|e| io(dir, e.to_string()))?;
     let scratch = scratch_dir.path().join(format!("{identifier}.fmu"));
     contents
         .write(&scratch)
@@ -311,13 +317,7 @@ pub fn regenerate_fmu(
             detail: e.to_string(),
         })?;
     check_initializes(&scratch, &reduced, &removed)?;
-    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| io(dir, e.to_string()))?;
-    }
-    contents.write(out).map_err(|e| RegenerateError::Package {
-        path: out.into(),
-        detail: e.to_string(),
-    })?;
+    std::fs::rename(&scratch, out).map_err(|e| io(out, e.to_string()))?;
     Ok(Regenerated {
         path: out.into(),
         description: reduced,

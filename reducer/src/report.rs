@@ -2,7 +2,7 @@
 //! bars with the cumulative curve, as in the paper), full-vs-reduced overlays, and
 //! `report.md`. Displayed units (mph, rpm) appear only here; everything upstream is SI.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use orchestrator::RunResult;
 use plotters::prelude::*;
@@ -241,79 +241,4 @@ pub fn overlay_figure(
     }
     root.present().map_err(|e| plot_err(path, e))?;
     Ok(())
-}
-
-/// Time series of chosen variables of one run, one panel each.
-pub fn series_figure(
-    names: &[String],
-    result: &RunResult,
-    title: &str,
-    path: &Path,
-) -> Result<(), ReduceError> {
-    overlay_like_single(names, result, title, path)
-}
-
-fn overlay_like_single(
-    names: &[String],
-    result: &RunResult,
-    title: &str,
-    path: &Path,
-) -> Result<(), ReduceError> {
-    let rows = names.len().max(1);
-    let root = BitMapBackend::new(path, (1200, 300 * rows as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let root = root
-        .titled(title, ("sans-serif", 24))
-        .map_err(|e| plot_err(path, e))?;
-    for (name, panel) in names.iter().zip(root.split_evenly((rows, 1)).iter()) {
-        let Some(a) = result.series(name) else {
-            continue;
-        };
-        let unit = result
-            .names
-            .iter()
-            .position(|n| n == name)
-            .and_then(|i| result.units.get(i))
-            .cloned()
-            .unwrap_or_default();
-        let (shown, factor) = display_unit(&unit);
-        let (mut lo, mut hi) = a
-            .iter()
-            .map(|v| v * factor)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-                (l.min(v), h.max(v))
-            });
-        if !(hi > lo) {
-            lo -= 0.5;
-            hi += 0.5;
-        }
-        let t1 = result.time.last().copied().unwrap_or(1.0).max(1e-9);
-        let mut chart = ChartBuilder::on(panel)
-            .caption(format!("{name} ({shown})"), ("sans-serif", 18))
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t1, lo..hi)
-            .map_err(|e| plot_err(path, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .draw()
-            .map_err(|e| plot_err(path, e))?;
-        chart
-            .draw_series(LineSeries::new(
-                result.time.iter().zip(a).map(|(t, v)| (*t, v * factor)),
-                BLUE.stroke_width(2),
-            ))
-            .map_err(|e| plot_err(path, e))?;
-    }
-    root.present().map_err(|e| plot_err(path, e))?;
-    Ok(())
-}
-
-/// Paths of the files a report writes, relative to its folder.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct ReportFiles {
-    /// Written files.
-    pub files: Vec<PathBuf>,
 }
