@@ -63,6 +63,12 @@ pub fn base_unit(name: &str) -> Option<BaseUnit> {
         })
 }
 
+/// Whether a model may declare this unit: "" (dimensionless) or one of the SI unit names
+/// whose base-unit exponents `describe` knows.
+pub fn is_known_unit(name: &str) -> bool {
+    name.is_empty() || base_unit(name).is_some()
+}
+
 /// The declared variables of `M`, in declaration order.
 pub(crate) fn declarations<M: FmuModel>() -> Vec<Variable<M>> {
     let mut decl = Declarations::default();

@@ -12,7 +12,7 @@ pub use model::*;
 pub mod glue;
 
 mod describe;
-pub use describe::{describe, guid_of};
+pub use describe::{base_unit, describe, guid_of, is_known_unit};
 
 pub mod package;
 

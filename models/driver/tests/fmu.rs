@@ -6,33 +6,6 @@ use std::collections::HashSet;
 use driver::{Fmu, VARIABLES, variable};
 use fmu_export::{Accessor, FmuModel, InstanceContext, ModelError, Role};
 
-/// The unit strings the project allows (helper-common.md).
-const UNITS: &[&str] = &[
-    "",
-    "s",
-    "m",
-    "m/s",
-    "m/s2",
-    "rad",
-    "rad/s",
-    "rad/s2",
-    "N",
-    "N.m",
-    "N/m",
-    "N.s/m",
-    "N.m/rad",
-    "N.m.s/rad",
-    "kg",
-    "kg/s",
-    "kg.m2",
-    "W",
-    "J",
-    "Pa",
-    "m2",
-    "kg/m3",
-    "1/s",
-];
-
 fn ctx() -> InstanceContext {
     InstanceContext {
         instance_name: "driver-test".into(),
@@ -80,7 +53,7 @@ fn declaration_table_is_consistent_with_the_conventions() {
     for v in VARIABLES {
         assert!(names.insert(v.name), "duplicate variable {}", v.name);
         assert!(
-            UNITS.contains(&v.unit),
+            fmu_export::is_known_unit(v.unit),
             "{}: unit {:?} not in the project list",
             v.name,
             v.unit

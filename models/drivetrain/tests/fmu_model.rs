@@ -100,33 +100,6 @@ fn ill_posed_removal_is_an_error_at_exit_initialization() {
     );
 }
 
-/// The unit strings the project allows (helper-common.md).
-const UNITS: &[&str] = &[
-    "",
-    "s",
-    "m",
-    "m/s",
-    "m/s2",
-    "rad",
-    "rad/s",
-    "rad/s2",
-    "N",
-    "N.m",
-    "N/m",
-    "N.s/m",
-    "N.m/rad",
-    "N.m.s/rad",
-    "kg",
-    "kg/s",
-    "kg.m2",
-    "W",
-    "J",
-    "Pa",
-    "m2",
-    "kg/m3",
-    "1/s",
-];
-
 #[test]
 fn model_description_declares_every_element_variable_with_allowed_units() {
     let md = fmu_export::describe::<Drivetrain>();
@@ -170,7 +143,11 @@ fn model_description_declares_every_element_variable_with_allowed_units() {
         if let Some(i) = dbg.find("unit: Some(\"") {
             let rest = &dbg[i + 12..];
             let unit = &rest[..rest.find('"').unwrap()];
-            assert!(UNITS.contains(&unit), "{}: unit {unit} not allowed", v.name);
+            assert!(
+                fmu_export::is_known_unit(unit),
+                "{}: unit {unit} not allowed",
+                v.name
+            );
         }
     }
     assert!(

@@ -7,31 +7,6 @@ use model_description::VariableKind;
 use vehicle_pitch::elements::*;
 use vehicle_pitch::{REMOVED_SETTERS, VehiclePitch};
 
-const UNITS: [&str; 22] = [
-    "s",
-    "m",
-    "m/s",
-    "m/s2",
-    "rad",
-    "rad/s",
-    "rad/s2",
-    "N",
-    "N.m",
-    "N/m",
-    "N.s/m",
-    "N.m/rad",
-    "N.m.s/rad",
-    "kg",
-    "kg/s",
-    "kg.m2",
-    "W",
-    "J",
-    "Pa",
-    "m2",
-    "kg/m3",
-    "1/s",
-];
-
 fn instance() -> VehiclePitch {
     VehiclePitch::instantiate(&InstanceContext {
         instance_name: "vp".into(),
@@ -202,7 +177,7 @@ fn declared_variables_units_and_energy_annotation() {
         if let VariableKind::Real(r) = &v.kind
             && let Some(u) = &r.attributes.unit
         {
-            assert!(UNITS.contains(&u.as_str()), "{}: unit {u}", v.name);
+            assert!(fmu_export::is_known_unit(u), "{}: unit {u}", v.name);
         }
     }
     let count = names.len();
