@@ -4,16 +4,9 @@
 //! Tests that need our FMUs look in `$PROPER_FMUS` (set by `cargo xtask test`) or in
 //! `target/fmus/`; without them they print why and return.
 
-/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
-/// instead of skipping it, so CI cannot pass by running nothing.
-macro_rules! skip_or_fail {
-    ($($arg:tt)*) => {{
-        if std::env::var_os("PROPER_STRICT").is_some() {
-            panic!($($arg)*);
-        }
-        eprintln!($($arg)*);
-    }};
-}
+#[macro_use]
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

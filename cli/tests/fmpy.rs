@@ -6,16 +6,9 @@
 //! `PROPER_VENV` (its `bin/python` is used), and the FMUs (`PROPER_FMUS` or `target/fmus`).
 //! Without them the test prints why and returns.
 
-/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
-/// instead of skipping it, so CI cannot pass by running nothing.
-macro_rules! skip_or_fail {
-    ($($arg:tt)*) => {{
-        if std::env::var_os("PROPER_STRICT").is_some() {
-            panic!($($arg)*);
-        }
-        eprintln!($($arg)*);
-    }};
-}
+#[macro_use]
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

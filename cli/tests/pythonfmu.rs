@@ -8,16 +8,9 @@
 //!
 //! Needs `PROPER_PYTHON` (or `PROPER_VENV`) with pythonfmu, and the FMUs; skipped otherwise.
 
-/// Under `cargo xtask test` (PROPER_STRICT set) a missing prerequisite fails the test
-/// instead of skipping it, so CI cannot pass by running nothing.
-macro_rules! skip_or_fail {
-    ($($arg:tt)*) => {{
-        if std::env::var_os("PROPER_STRICT").is_some() {
-            panic!($($arg)*);
-        }
-        eprintln!($($arg)*);
-    }};
-}
+#[macro_use]
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
