@@ -102,6 +102,71 @@ pub fn cholesky_solve(l: &[f64], n: usize, stride: usize, b: &mut [f64]) {
     }
 }
 
+/// Where a Cholesky factor of [`cholesky`] can be non-zero: row `i` from its first
+/// non-zero column on (the factor keeps each row's leading zeros), and, per column, the
+/// rows below the diagonal that reach it. A solve on it skips only exact zeros, so it
+/// gives the bits of [`cholesky_solve`] at the cost of the envelope instead of `n²`.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Envelope {
+    /// First non-zero column of each row (the row itself when none before the diagonal).
+    pub first: Vec<usize>,
+    /// Start of each column's rows in `col_rows` (n + 1 entries).
+    col_start: Vec<usize>,
+    /// Rows `k > i` whose envelope reaches column `i`, ascending, column after column.
+    col_rows: Vec<usize>,
+}
+
+impl Envelope {
+    /// Buffers for an `n × n` factor (no allocation in [`Envelope::refresh`] after this).
+    pub fn new(n: usize) -> Self {
+        Envelope {
+            first: Vec::with_capacity(n),
+            col_start: Vec::with_capacity(n + 1),
+            col_rows: Vec::with_capacity(n * n.saturating_sub(1) / 2),
+        }
+    }
+
+    /// Reads the envelope of the factor in the leading `n × n` block of `l` (row stride
+    /// `stride`).
+    pub fn refresh(&mut self, l: &[f64], n: usize, stride: usize) {
+        self.first.clear();
+        self.first
+            .extend((0..n).map(|i| first_nonzero(l, i, stride)));
+        self.col_start.clear();
+        self.col_rows.clear();
+        for i in 0..n {
+            self.col_start.push(self.col_rows.len());
+            self.col_rows
+                .extend((i + 1..n).filter(|&k| self.first[k] <= i));
+        }
+        self.col_start.push(self.col_rows.len());
+    }
+
+    /// Whether it describes an `n × n` factor.
+    pub fn fits(&self, n: usize) -> bool {
+        self.first.len() == n && self.col_start.len() == n + 1
+    }
+
+    /// Solves `L Lᵀ x = b` in place, visiting only the envelope.
+    pub fn solve(&self, l: &[f64], stride: usize, b: &mut [f64]) {
+        let n = self.first.len();
+        for i in 0..n {
+            let mut s = b[i];
+            for k in self.first[i]..i {
+                s -= l[i * stride + k] * b[k];
+            }
+            b[i] = s / l[i * stride + i];
+        }
+        for i in (0..n).rev() {
+            let mut s = b[i];
+            for &k in &self.col_rows[self.col_start[i]..self.col_start[i + 1]] {
+                s -= l[k * stride + i] * b[k];
+            }
+            b[i] = s / l[i * stride + i];
+        }
+    }
+}
+
 /// In-place LU factorization with partial pivoting of the `n × n` row-major matrix `a`
 /// (stride `n`); `piv` receives the row permutation. Returns false if singular (a pivot
 /// below `tol` times the largest entry).
@@ -164,6 +229,35 @@ pub fn lu_solve(a: &[f64], n: usize, piv: &[usize], b: &mut [f64], tmp: &mut [f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_envelope_solve_gives_the_dense_solve_bit_for_bit() {
+        // A mass-matrix-like pattern: a coupled block (0-2), a lone row (3), a row
+        // coupled to the block's start (4) and one to the lone row (5).
+        let n = 6;
+        let mut a = vec![0.0; n * n];
+        let mut put = |i: usize, j: usize, v: f64| {
+            a[i * n + j] = v;
+            a[j * n + i] = v;
+        };
+        for (i, d) in [5.0, 4.0, 6.0, 3.0, 7.0, 2.5].iter().enumerate() {
+            put(i, i, *d);
+        }
+        put(1, 0, 1.2);
+        put(2, 1, -0.7);
+        put(2, 0, 0.3);
+        put(4, 0, 0.9);
+        put(5, 3, -1.1);
+        assert!(cholesky(&mut a, n, n, 1e-14));
+        let mut env = Envelope::new(n);
+        env.refresh(&a, n, n);
+        assert_eq!(env.first, [0, 0, 0, 3, 0, 3]);
+        let b0 = [1.0, -2.0, 0.5, 3.0, -0.25, 4.0];
+        let (mut dense, mut sparse) = (b0, b0);
+        cholesky_solve(&a, n, n, &mut dense);
+        env.solve(&a, n, &mut sparse);
+        assert_eq!(dense.map(f64::to_bits), sparse.map(f64::to_bits));
+    }
 
     #[test]
     fn cholesky_and_lu_solve_a_small_system() {

@@ -153,6 +153,8 @@ pub struct Layout {
     pub mass_fixed: Mat,
     /// Cholesky factor of the massive block of `Nᵀ M N`.
     pub mdd: Mat,
+    /// Where the factor in `mdd` can be non-zero (its solve visits only that).
+    pub mdd_envelope: dense::Envelope,
     /// `(A Aᵀ)⁻¹ A` (constraints × n): constraint forces from `M v̇ − Q`.
     pub lambda_map: Mat,
     /// Some constraint row is modulated (N, P and the λ map follow time).
@@ -218,11 +220,19 @@ pub struct Plan {
     pub lambda_columns: Vec<usize>,
     /// Coordinates with an imposed-flow part (`P u ≠ 0` possible).
     pub imposed_rows: Vec<usize>,
-    /// Every term of the flow rows, flat: (row, coordinate, coefficient index).
+    /// Every term of the flow rows, flat and sorted by row: (row, coordinate,
+    /// coefficient index).
     pub flow_terms: Vec<(u32, u32, u32)>,
-    /// Every term of the kept elements' force rows, flat: (row, coordinate, coefficient
-    /// index); the generalized force gets `−coef · effort(row)`.
+    /// Every term of the kept elements' force rows, sorted by coordinate (and by row
+    /// within one, so a coordinate's sum is what a scatter over the rows gives):
+    /// (coordinate, row, coefficient index); the generalized force gets
+    /// `−coef · effort(row)`.
     pub force_terms: Vec<(u32, u32, u32)>,
+    /// Kept dissipators' rows: (element, first row, end row).
+    pub dissipator_rows: Vec<(usize, usize, usize)>,
+    /// Constraints imposed by a flow input: (constraint, port). The other constraints'
+    /// imposed values are 0 for good.
+    pub flow_inputs: Vec<(usize, usize)>,
 }
 
 const RANK_TOL: f64 = 1e-10;
@@ -384,6 +394,7 @@ impl Layout {
             mass: Mat::zeros(n, n),
             mass_fixed: Mat::default(),
             mdd: Mat::default(),
+            mdd_envelope: dense::Envelope::default(),
             lambda_map: Mat::default(),
             constraints_modulated: false,
             mass_modulated: false,
@@ -466,6 +477,7 @@ impl Layout {
             }
         }
         layout.mdd = Mat::zeros(layout.massive.len(), layout.massive.len());
+        layout.mdd_envelope = dense::Envelope::new(layout.massive.len());
         if !layout.factor_mass(&mr) {
             return Err(RemovalError {
                 elements: removed_names(&|i| layout.kinds[i] == ElementKind::Inertia),
@@ -736,7 +748,11 @@ impl Layout {
             }
             return true;
         }
-        dense::cholesky(&mut self.mdd.data, nd, nd, 1e-12)
+        if !dense::cholesky(&mut self.mdd.data, nd, nd, 1e-12) {
+            return false;
+        }
+        self.mdd_envelope.refresh(&self.mdd.data, nd, nd);
+        true
     }
 
     fn build_plan(&mut self, structure: &Structure) {
@@ -807,9 +823,25 @@ impl Layout {
         for &r in &plan.force_rows {
             for k in self.row_start[r]..self.row_start[r + 1] {
                 plan.force_terms
-                    .push((r as u32, self.cols[k] as u32, k as u32));
+                    .push((self.cols[k] as u32, r as u32, k as u32));
             }
         }
+        // Stable: within a coordinate the terms stay in row order.
+        plan.force_terms.sort_by_key(|t| t.0);
+        plan.dissipator_rows = plan
+            .dissipators
+            .iter()
+            .map(|&i| (i, self.elem_row0[i], self.elem_row0[i] + self.elem_rows[i]))
+            .collect();
+        plan.flow_inputs = self
+            .constraints
+            .iter()
+            .enumerate()
+            .filter_map(|(q, c)| match c.source {
+                ConstraintSource::FlowInput(p) => Some((q, p)),
+                _ => None,
+            })
+            .collect();
         plan.carriers = (0..ne)
             .filter_map(|e| self.elem_constraint[e].map(|q| (e, q)))
             .collect();

@@ -3,8 +3,13 @@
 //! laws the layer cannot evaluate itself, the unit's own states and its discrete
 //! decisions between internal steps. Knows nothing about FMI.
 
+use std::cell::Cell;
+
 use crate::RemovalSet;
 use crate::structure::{Coord, Structure};
+
+/// Largest number of signal inputs [`EnergyModel::signal_inputs`] may report.
+pub const MAX_SIGNALS: usize = 8;
 
 /// A unit on the energy layer.
 pub trait EnergyModel {
@@ -52,6 +57,21 @@ pub trait EnergyModel {
     /// Values of the port inputs (efforts of `EffortIn` ports, flows of `FlowIn` ports),
     /// held over a communication step.
     fn port_inputs(&self, u: &mut [f64]);
+
+    /// The host's inputs other than the port inputs that the laws, kinematics or own
+    /// derivatives read (a brake command, a road grade, a steering angle, a tunable
+    /// parameter), written into `s`; returns how many (at most [`MAX_SIGNALS`]), or
+    /// `None` when the model cannot say (the default).
+    ///
+    /// With them the layer can tell that a new communication step changed only effort
+    /// inputs: if these values, the state and the flow inputs are those of the last
+    /// evaluation and no law read a port input, the effort inputs enter the generalized
+    /// forces linearly, and the first stage adds them to the last evaluation's forces
+    /// instead of evaluating every law again (the same numbers, bit for bit).
+    fn signal_inputs(&self, s: &mut [f64]) -> Option<usize> {
+        let _ = s;
+        None
+    }
 
     /// A guess of the full model's velocities at the start; the layer keeps the
     /// independent ones and makes the rest consistent with the constraints.
@@ -164,6 +184,8 @@ pub struct Efforts<'a> {
     pub(crate) lambda: &'a [f64],
     pub(crate) constraint_read: bool,
     pub(crate) inputs: &'a [f64],
+    /// A port input was read (then a changed effort input is not only linear).
+    pub(crate) input_read: Cell<bool>,
     /// Factor on each row's effort (a resistance's dissipation scale; 1 otherwise).
     pub(crate) row_scale: &'a [f64],
 }
@@ -192,6 +214,7 @@ impl Efforts<'_> {
     /// Input value of port `p` (as [`EnergyModel::port_inputs`] gave it).
     #[inline(always)]
     pub fn port_input(&self, p: usize) -> f64 {
+        self.input_read.set(true);
         self.inputs[p]
     }
     /// Whether `element` is removed.

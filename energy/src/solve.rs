@@ -12,7 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::dense;
-use crate::layout::{ConstraintSource, Layout, Scratch};
+use crate::layout::{Layout, Scratch};
 use crate::model::{Efforts, EnergyModel, Kinematics};
 use crate::structure::Law;
 
@@ -66,6 +66,10 @@ pub struct Evaluator {
     pub delta: Vec<f64>,
     /// Generalized forces (elements, effort ports, sources).
     pub q: Vec<f64>,
+    /// The generalized forces before the effort ports' (what the laws gave).
+    q_laws: Vec<f64>,
+    /// The last evaluation's laws or own derivatives read a port input.
+    pub(crate) input_read: bool,
     /// Source forces written by the model.
     pub forces: Vec<f64>,
     /// Constraint forces.
@@ -138,6 +142,8 @@ impl Evaluator {
             efforts: vec![0.0; rows],
             delta: vec![0.0; ne],
             q: vec![0.0; n],
+            q_laws: vec![0.0; n],
+            input_read: false,
             forces: vec![0.0; n],
             lambda: vec![0.0; m],
             b: vec![0.0; m],
@@ -240,12 +246,10 @@ impl Evaluator {
             self.delta[e] = x[nd + k];
         }
         let own = &x[nd + nc..];
-        for (q, c) in layout.constraints.iter().enumerate() {
-            self.b[q] = match c.source {
-                ConstraintSource::FlowInput(p) => self.inputs[p],
-                _ => 0.0,
-            };
+        for &(q, p) in &layout.plan.flow_inputs {
+            self.b[q] = self.inputs[p];
         }
+        self.input_read = false;
         let reads_constraints = layout.plan.reads_constraints;
         let mut converged = !reads_constraints;
         let mut iterations = 0;
@@ -298,7 +302,22 @@ impl Evaluator {
                 "the constraint forces read by the laws (normal loads, rigid shaft torques) did not settle in {LAMBDA_ITERATIONS} iterations at t = {t} s"
             )));
         }
-        // Derivatives.
+        self.derivatives_and_powers(layout, model, t, x, want);
+        Ok(())
+    }
+
+    /// The state derivative (massive rates, compliance flows, own derivatives) and, if
+    /// wanted, the powers, from the accelerations and forces just computed.
+    fn derivatives_and_powers<M: EnergyModel + ?Sized>(
+        &mut self,
+        layout: &Layout,
+        model: &M,
+        t: f64,
+        x: &[f64],
+        want: Want,
+    ) {
+        let nd = layout.massive.len();
+        let nc = layout.compliance_states.len();
         for (k, &j) in layout.massive.iter().enumerate() {
             self.dx[k] = self.rhs[j];
         }
@@ -306,18 +325,20 @@ impl Evaluator {
             self.dx[nd + k] = self.flows[layout.elem_row0[e]];
         }
         if layout.n_own > 0 {
+            let own = &x[nd + nc..];
             let mut dz = std::mem::take(&mut self.own_dz);
-            {
+            let input_read = {
                 let ctx = self.context(layout, t, own);
                 model.own_derivatives(&ctx, &mut dz);
-            }
+                ctx.input_read.get()
+            };
+            self.input_read |= input_read;
             self.dx[nd + nc..].copy_from_slice(&dz);
             self.own_dz = dz;
         }
         if want.powers {
             self.powers(layout, want.storage);
         }
-        Ok(())
     }
 
     fn context<'a>(&'a mut self, layout: &'a Layout, t: f64, own: &'a [f64]) -> Efforts<'a> {
@@ -335,6 +356,7 @@ impl Evaluator {
             lambda: &self.lambda,
             constraint_read: false,
             inputs: &self.inputs,
+            input_read: std::cell::Cell::new(false),
             row_scale: &self.row_scale,
         }
     }
@@ -360,12 +382,21 @@ impl Evaluator {
         for &i in &plan.imposed_rows {
             self.v[i] += sp.p.row_dot(i, &self.b);
         }
-        for &r in &plan.flow_rows {
-            self.flows[r] = 0.0;
-        }
-        let coefs = &layout.coefs;
-        for &(r, c, k) in &plan.flow_terms {
-            self.flows[r as usize] += coefs[k as usize] * self.v[c as usize];
+        // One flat pass over the terms, sorted by row, with the row's sum in a register
+        // (a scatter would chain every add through memory; a loop per row costs more
+        // than its one or two terms).
+        let terms = &plan.flow_terms;
+        if let Some(&(first, _, _)) = terms.first() {
+            let (mut row, mut s) = (first, 0.0);
+            for &(r, c, k) in terms {
+                if r != row {
+                    self.flows[row as usize] = s;
+                    row = r;
+                    s = 0.0;
+                }
+                s += layout.coefs[k as usize] * self.v[c as usize];
+            }
+            self.flows[row as usize] = s;
         }
         // Layer laws first (the model's laws may read them), then the model's.
         for &(e, r, k, preload) in &plan.springs {
@@ -391,24 +422,77 @@ impl Evaluator {
             self.efforts[r] = 0.0;
         }
         self.forces.iter_mut().for_each(|f| *f = 0.0);
-        let read = {
+        let (read, input_read) = {
             let mut ctx = self.context(layout, t, own);
             model.efforts(&mut ctx);
-            ctx.constraint_read
+            (ctx.constraint_read, ctx.input_read.get())
         };
+        self.input_read |= input_read;
         // Generalized forces.
         self.q.copy_from_slice(&self.forces);
-        for &(r, c, k) in &plan.force_terms {
-            self.q[c as usize] -= coefs[k as usize] * self.efforts[r as usize];
+        let terms = &plan.force_terms;
+        if let Some(&(first, _, _)) = terms.first() {
+            let (mut c, mut s) = (first, self.forces[first as usize]);
+            for &(ci, r, k) in terms {
+                if ci != c {
+                    self.q[c as usize] = s;
+                    c = ci;
+                    s = self.forces[c as usize];
+                }
+                s -= coefs[k as usize] * self.efforts[r as usize];
+            }
+            self.q[c as usize] = s;
         }
-        for &(p, r) in &plan.effort_ports {
+        if !plan.effort_ports.is_empty() {
+            self.q_laws.copy_from_slice(&self.q);
+            self.add_effort_ports(layout);
+        }
+        read
+    }
+
+    /// Adds the effort ports' inputs to the generalized forces.
+    fn add_effort_ports(&mut self, layout: &Layout) {
+        for &(p, r) in &layout.plan.effort_ports {
             let u = self.inputs[p];
             let (a, b) = (layout.row_start[r], layout.row_start[r + 1]);
             for (c, k) in layout.cols[a..b].iter().zip(&layout.coefs[a..b]) {
                 self.q[*c] += k * u;
             }
         }
-        read
+    }
+
+    /// Whether the last evaluation can be brought to new effort inputs by
+    /// [`Evaluator::evaluate_new_effort_inputs`]: no law read a port input, no massless
+    /// coordinate (its force balance would move with them) and no law reads a constraint
+    /// force (the forces would have to be iterated again).
+    pub(crate) fn effort_inputs_enter_linearly(&self, layout: &Layout) -> bool {
+        !self.input_read
+            && layout.massless.is_empty()
+            && !layout.plan.reads_constraints
+            && !layout.plan.effort_ports.is_empty()
+    }
+
+    /// The evaluation at the last evaluation's time and state with new effort inputs
+    /// (the flow inputs, signals and discrete state unchanged; see
+    /// [`Evaluator::effort_inputs_enter_linearly`]): the laws' forces are kept, the effort
+    /// ports' added anew, and the accelerations, constraint forces, derivatives and
+    /// powers follow as in [`Evaluator::evaluate`], which gives the same numbers.
+    pub fn evaluate_new_effort_inputs<M: EnergyModel + ?Sized>(
+        &mut self,
+        layout: &Layout,
+        model: &M,
+        t: f64,
+        x: &[f64],
+        want: Want,
+    ) -> Result<(), EvalError> {
+        self.q.copy_from_slice(&self.q_laws);
+        self.add_effort_ports(layout);
+        self.accelerations(layout);
+        if (want.constraint_forces || want.powers) && !layout.constraints.is_empty() {
+            self.constraint_forces(layout);
+        }
+        self.derivatives_and_powers(layout, model, t, x, want);
+        Ok(())
     }
 
     /// `ẇ` of the massive coordinates into `rhs` (by independent position), and `v̇`.
@@ -483,7 +567,9 @@ impl Evaluator {
                 for (a, &k) in layout.massive.iter().enumerate() {
                     self.gathered[a] = self.rhs[k];
                 }
-                dense::cholesky_solve(&layout.mdd.data, nd, nd, &mut self.gathered);
+                layout
+                    .mdd_envelope
+                    .solve(&layout.mdd.data, nd, &mut self.gathered);
                 for (a, &k) in layout.massive.iter().enumerate() {
                     self.rhs[k] = self.gathered[a];
                 }
@@ -701,11 +787,10 @@ impl Evaluator {
     /// (net of preloads), and — with `storage` — the inertias' and compliances'.
     fn powers(&mut self, layout: &Layout, storage: bool) {
         let plan = &layout.plan;
-        for &i in &plan.dissipators {
-            let r0 = layout.elem_row0[i];
+        for &(i, a, b) in &plan.dissipator_rows {
             let mut p = 0.0;
-            for r in r0..r0 + layout.elem_rows[i] {
-                p += self.efforts[r] * self.flows[r];
+            for (e, f) in self.efforts[a..b].iter().zip(&self.flows[a..b]) {
+                p += e * f;
             }
             self.power[i] = p;
         }

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::implicit::{Rosenbrock, Tolerances};
 use crate::layout::{Layout, RemovalError};
-use crate::model::{EnergyModel, StepView};
+use crate::model::{EnergyModel, MAX_SIGNALS, StepView};
 use crate::solve::{EvalError, Evaluator, Want};
 use crate::structure::{ElementKind, Law};
 use crate::{ActivityMeter, Integrator, RemovalSet};
@@ -89,6 +89,15 @@ pub struct Simulation {
     /// `eval` holds the evaluation at (time, x) with the current inputs and discrete
     /// state (then the next step's first stage reuses it).
     pub(crate) current: bool,
+    /// `eval` holds the evaluation at (time, x) with the current discrete state, flow
+    /// inputs and signals, only the effort inputs changed, and they enter linearly (then
+    /// the next step's first stage adds them instead of evaluating the laws).
+    pub(crate) laws_current: bool,
+    /// The model's signal inputs at the last evaluation that ended a step (`None`: it
+    /// cannot say, or no step ended yet).
+    signals: Option<(usize, [f64; MAX_SIGNALS])>,
+    /// The port inputs before a communication step's.
+    inputs_before: Vec<f64>,
     // Stage buffers.
     pub(crate) x0: Vec<f64>,
     pub(crate) xs: Vec<f64>,
@@ -159,6 +168,9 @@ impl Simulation {
                 Rosenbrock::new(0)
             },
             current: false,
+            laws_current: false,
+            signals: None,
+            inputs_before: vec![0.0; n_ports],
             x0: vec![0.0; n_states],
             xs: vec![0.0; n_states],
             k: std::array::from_fn(|_| vec![0.0; n_states]),
@@ -215,6 +227,11 @@ impl Simulation {
             ("row scales", self.eval.row_scale.len(), rows),
             ("derivatives", self.eval.dx.len(), l.n_states()),
             ("coefficients", l.coefs.len(), l.cols.len()),
+            (
+                "previous port inputs",
+                self.inputs_before.len(),
+                l.port_row.len(),
+            ),
         ];
         for (what, have, want) in checks {
             if have != want {
@@ -229,6 +246,9 @@ impl Simulation {
                 self.implicit.len(),
                 l.n_states()
             ));
+        }
+        if !l.sparse.mdd_diagonal && !l.mdd_envelope.fits(l.massive.len()) {
+            return Err("the restored state's mass factor does not fit its structure".into());
         }
         if l.row_start.last().copied() != Some(l.cols.len()) {
             return Err("the restored state's kinematics rows are inconsistent".into());
@@ -324,7 +344,20 @@ impl Simulation {
         source: &mut f64,
     ) -> Result<(), EvalError> {
         let nd = self.layout.massive.len() + self.layout.compliance_states.len();
-        if !(stage == 0 && self.current) {
+        if stage == 0 && !self.current && self.laws_current {
+            self.laws_current = false;
+            self.eval.evaluate_new_effort_inputs(
+                &self.layout,
+                model,
+                t,
+                &self.xs,
+                Want {
+                    powers: true,
+                    storage: false,
+                    constraint_forces: false,
+                },
+            )?;
+        } else if !(stage == 0 && self.current) {
             self.eval
                 .kinematics(&mut self.layout, model, t, &self.xs[nd..])?;
             self.eval.evaluate(
@@ -370,14 +403,11 @@ impl Simulation {
         // The host may have set any input or tunable parameter since the last step: the
         // first stage is evaluated afresh (reuse is only between substeps of one
         // communication step, whose inputs are held).
+        let reusable = self.current && self.signals_unchanged(model);
         self.current = false;
-        model.port_inputs(&mut self.eval.inputs);
-        if let Some(i) = self.eval.inputs.iter().position(|u| !u.is_finite()) {
-            return Err(format!(
-                "non-finite input of port {} ({}) at t = {} s",
-                self.layout.port_names[i], self.eval.inputs[i], self.time
-            ));
-        }
+        let same_flows = self.port_inputs_into(model)?;
+        self.laws_current =
+            reusable && same_flows && self.eval.effort_inputs_enter_linearly(&self.layout);
         if self.integrator == Integrator::Implicit {
             return self.step_implicit(model, h_comm);
         }
@@ -394,6 +424,7 @@ impl Simulation {
             });
             if changed {
                 self.current = false;
+                self.laws_current = false;
             }
             let mut source = self.begin_step();
             let ns = self.x.len();
@@ -445,6 +476,39 @@ impl Simulation {
             self.finish_step(model, t, h, source, ns == 0)?;
         }
         Ok(())
+    }
+
+    /// Whether the model's signal inputs are those of the last evaluation that ended a
+    /// step (never when the model cannot say).
+    fn signals_unchanged<M: EnergyModel + ?Sized>(&self, model: &M) -> bool {
+        let Some((n, last)) = &self.signals else {
+            return false;
+        };
+        let mut now = [0.0; MAX_SIGNALS];
+        model.signal_inputs(&mut now) == Some(*n)
+            && now[..*n]
+                .iter()
+                .zip(&last[..*n])
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+
+    /// Reads the port inputs for a communication step; returns whether the flow inputs
+    /// kept their bits (the effort inputs may have changed).
+    fn port_inputs_into<M: EnergyModel + ?Sized>(&mut self, model: &M) -> Result<bool, String> {
+        self.inputs_before.copy_from_slice(&self.eval.inputs);
+        model.port_inputs(&mut self.eval.inputs);
+        if let Some(i) = self.eval.inputs.iter().position(|u| !u.is_finite()) {
+            return Err(format!(
+                "non-finite input of port {} ({}) at t = {} s",
+                self.layout.port_names[i], self.eval.inputs[i], self.time
+            ));
+        }
+        Ok(self
+            .layout
+            .plan
+            .flow_ports
+            .iter()
+            .all(|&(p, _)| self.eval.inputs[p].to_bits() == self.inputs_before[p].to_bits()))
     }
 
     /// Clears the step's power sums and saves the state at its start; returns the source
@@ -529,6 +593,12 @@ impl Simulation {
         )?;
         self.stored_energies(model);
         self.current = true;
+        self.laws_current = false;
+        let mut now = [0.0; MAX_SIGNALS];
+        self.signals = model
+            .signal_inputs(&mut now)
+            .filter(|&n| n <= MAX_SIGNALS)
+            .map(|n| (n, now));
         Ok(())
     }
 

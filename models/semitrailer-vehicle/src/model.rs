@@ -816,6 +816,12 @@ impl EnergyModel for Vehicle {
         u.copy_from_slice(&self.inputs.drive_torque);
     }
 
+    /// The steer angle (the drive torques are the ports' efforts).
+    fn signal_inputs(&self, s: &mut [f64]) -> Option<usize> {
+        s[0] = self.inputs.steer;
+        Some(1)
+    }
+
     fn initial_velocities(&self, v: &mut [f64]) {
         v[U] = self.v_start;
         for (i, a) in self.par.axles.iter().enumerate() {

@@ -449,6 +449,13 @@ impl EnergyModel for VehiclePitch {
         u[WHEEL_PORT] = self.inputs.drive_torque;
     }
 
+    /// The brake command and the grade (the drive torque is the port's effort).
+    fn signal_inputs(&self, s: &mut [f64]) -> Option<usize> {
+        s[0] = self.inputs.brake;
+        s[1] = self.inputs.slope;
+        Some(2)
+    }
+
     fn before_step(&mut self, view: &StepView<'_>) -> bool {
         self.decide_stiction(view.velocities, view.own)
     }
