@@ -334,11 +334,14 @@ impl Csr {
     /// `y[i] = Σ_j A_ij x[j]` for every row.
     #[inline(always)]
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate().take(self.start.len() - 1) {
-            let (a, b) = (self.start[i], self.start[i + 1]);
+        // One running index over the stored values: a slice per row costs more than
+        // its one or two entries.
+        let mut k = 0;
+        for (yi, &end) in y.iter_mut().zip(&self.start[1..]) {
             let mut s = 0.0;
-            for (c, v) in self.col[a..b].iter().zip(&self.val[a..b]) {
-                s += v * x[*c];
+            while k < end {
+                s += self.val[k] * x[self.col[k]];
+                k += 1;
             }
             *yi = s;
         }
@@ -347,10 +350,11 @@ impl Csr {
     /// Row `i` dotted with `x`.
     #[inline(always)]
     pub fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        let (a, b) = (self.start[i], self.start[i + 1]);
+        let (mut k, end) = (self.start[i], self.start[i + 1]);
         let mut s = 0.0;
-        for (c, v) in self.col[a..b].iter().zip(&self.val[a..b]) {
-            s += v * x[*c];
+        while k < end {
+            s += self.val[k] * x[self.col[k]];
+            k += 1;
         }
         s
     }

@@ -220,7 +220,12 @@ pub struct Plan {
     pub lambda_columns: Vec<usize>,
     /// Coordinates with an imposed-flow part (`P u ≠ 0` possible).
     pub imposed_rows: Vec<usize>,
-    /// Every term of the flow rows, flat and sorted by row: (row, coordinate,
+    /// Flow rows of one term: (row, coordinate, coefficient index).
+    pub flow_single: Vec<[u32; 3]>,
+    /// Flow rows of two terms (a relative flow, a ratio): (row, first coordinate,
+    /// second coordinate, first coefficient index; the second's follows it).
+    pub flow_pairs: Vec<[u32; 4]>,
+    /// Every term of the other flow rows, flat and sorted by row: (row, coordinate,
     /// coefficient index).
     pub flow_terms: Vec<(u32, u32, u32)>,
     /// Every term of the kept elements' force rows, sorted by coordinate (and by row
@@ -230,6 +235,8 @@ pub struct Plan {
     pub force_terms: Vec<(u32, u32, u32)>,
     /// Kept dissipators' rows: (element, first row, end row).
     pub dissipator_rows: Vec<(usize, usize, usize)>,
+    /// The row of each compliance state (its flow is the state's rate).
+    pub compliance_rows: Vec<usize>,
     /// Constraints imposed by a flow input: (constraint, port). The other constraints'
     /// imposed values are 0 for good.
     pub flow_inputs: Vec<(usize, usize)>,
@@ -770,10 +777,20 @@ impl Layout {
         plan.flow_rows = (0..self.row_modulated.len())
             .filter(|&r| !realization[r])
             .collect();
+        // Most rows have one or two terms: a loop of their own each, no inner loop.
         for &r in &plan.flow_rows {
-            for k in self.row_start[r]..self.row_start[r + 1] {
-                plan.flow_terms
-                    .push((r as u32, self.cols[k] as u32, k as u32));
+            let (a, b) = (self.row_start[r], self.row_start[r + 1]);
+            let col = |k: usize| self.cols[k] as u32;
+            match b - a {
+                1 => plan.flow_single.push([r as u32, col(a), a as u32]),
+                2 => plan
+                    .flow_pairs
+                    .push([r as u32, col(a), col(a + 1), a as u32]),
+                _ => {
+                    for k in a..b {
+                        plan.flow_terms.push((r as u32, col(k), k as u32));
+                    }
+                }
             }
         }
         for i in 0..ne {
@@ -832,6 +849,11 @@ impl Layout {
             .dissipators
             .iter()
             .map(|&i| (i, self.elem_row0[i], self.elem_row0[i] + self.elem_rows[i]))
+            .collect();
+        plan.compliance_rows = self
+            .compliance_states
+            .iter()
+            .map(|&e| self.elem_row0[e])
             .collect();
         plan.flow_inputs = self
             .constraints

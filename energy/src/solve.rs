@@ -239,11 +239,12 @@ impl Evaluator {
     ) -> Result<(), EvalError> {
         let nd = layout.massive.len();
         let nc = layout.compliance_states.len();
-        for (k, &j) in layout.massive.iter().enumerate() {
-            self.w[j] = x[k];
+        let (w, delta) = (&mut self.w[..], &mut self.delta[..]);
+        for (&j, &xk) in layout.massive.iter().zip(x) {
+            w[j] = xk;
         }
-        for (k, &e) in layout.compliance_states.iter().enumerate() {
-            self.delta[e] = x[nd + k];
+        for (&e, &xk) in layout.compliance_states.iter().zip(&x[nd..]) {
+            delta[e] = xk;
         }
         let own = &x[nd + nc..];
         for &(q, p) in &layout.plan.flow_inputs {
@@ -318,11 +319,12 @@ impl Evaluator {
     ) {
         let nd = layout.massive.len();
         let nc = layout.compliance_states.len();
-        for (k, &j) in layout.massive.iter().enumerate() {
-            self.dx[k] = self.rhs[j];
+        let (dx, rhs, flows) = (&mut self.dx[..], &self.rhs[..], &self.flows[..]);
+        for (d, &j) in dx.iter_mut().zip(&layout.massive) {
+            *d = rhs[j];
         }
-        for (k, &e) in layout.compliance_states.iter().enumerate() {
-            self.dx[nd + k] = self.flows[layout.elem_row0[e]];
+        for (d, &r) in dx[nd..].iter_mut().zip(&layout.plan.compliance_rows) {
+            *d = flows[r];
         }
         if layout.n_own > 0 {
             let own = &x[nd + nc..];
@@ -382,28 +384,38 @@ impl Evaluator {
         for &i in &plan.imposed_rows {
             self.v[i] += sp.p.row_dot(i, &self.b);
         }
-        // One flat pass over the terms, sorted by row, with the row's sum in a register
-        // (a scatter would chain every add through memory; a loop per row costs more
-        // than its one or two terms).
+        // Slices bound once: a store through one Vec's buffer would otherwise make the
+        // compiler reload the others' pointers at every term.
+        let (coefs, v, flows) = (&layout.coefs[..], &self.v[..], &mut self.flows[..]);
+        for &[r, c, k] in &plan.flow_single {
+            flows[r as usize] = coefs[k as usize] * v[c as usize];
+        }
+        for &[r, c1, c2, k] in &plan.flow_pairs {
+            let k = k as usize;
+            flows[r as usize] = coefs[k] * v[c1 as usize] + coefs[k + 1] * v[c2 as usize];
+        }
+        // The longer rows: one flat pass over their terms, sorted by row, with the row's
+        // sum in a register (a scatter would chain every add through memory).
         let terms = &plan.flow_terms;
         if let Some(&(first, _, _)) = terms.first() {
             let (mut row, mut s) = (first, 0.0);
             for &(r, c, k) in terms {
                 if r != row {
-                    self.flows[row as usize] = s;
+                    flows[row as usize] = s;
                     row = r;
                     s = 0.0;
                 }
-                s += layout.coefs[k as usize] * self.v[c as usize];
+                s += coefs[k as usize] * v[c as usize];
             }
-            self.flows[row as usize] = s;
+            flows[row as usize] = s;
         }
         // Layer laws first (the model's laws may read them), then the model's.
+        let (efforts, delta, scale) = (&mut self.efforts[..], &self.delta[..], &self.row_scale[..]);
         for &(e, r, k, preload) in &plan.springs {
-            self.efforts[r] = preload + k * self.delta[e];
+            efforts[r] = preload + k * delta[e];
         }
         for &(r, c) in &plan.dampers {
-            self.efforts[r] = c * self.row_scale[r] * self.flows[r];
+            efforts[r] = c * scale[r] * flows[r];
         }
     }
 
@@ -418,8 +430,9 @@ impl Evaluator {
     ) -> bool {
         let plan = &layout.plan;
         let coefs = &layout.coefs;
+        let efforts = &mut self.efforts[..];
         for &r in &plan.model_rows {
-            self.efforts[r] = 0.0;
+            efforts[r] = 0.0;
         }
         self.forces.iter_mut().for_each(|f| *f = 0.0);
         let (read, input_read) = {
@@ -429,19 +442,20 @@ impl Evaluator {
         };
         self.input_read |= input_read;
         // Generalized forces.
-        self.q.copy_from_slice(&self.forces);
+        let (q, forces, efforts) = (&mut self.q[..], &self.forces[..], &self.efforts[..]);
+        q.copy_from_slice(forces);
         let terms = &plan.force_terms;
         if let Some(&(first, _, _)) = terms.first() {
-            let (mut c, mut s) = (first, self.forces[first as usize]);
+            let (mut c, mut s) = (first, forces[first as usize]);
             for &(ci, r, k) in terms {
                 if ci != c {
-                    self.q[c as usize] = s;
+                    q[c as usize] = s;
                     c = ci;
-                    s = self.forces[c as usize];
+                    s = forces[c as usize];
                 }
-                s -= coefs[k as usize] * self.efforts[r as usize];
+                s -= coefs[k as usize] * efforts[r as usize];
             }
-            self.q[c as usize] = s;
+            q[c as usize] = s;
         }
         if !plan.effort_ports.is_empty() {
             self.q_laws.copy_from_slice(&self.q);
@@ -545,23 +559,28 @@ impl Evaluator {
             }
         }
         // rhs = Nᵀ (Q − M c − inertial), the massive part solved.
-        self.resid.copy_from_slice(&self.q);
-        if modulated {
-            for i in 0..n {
-                self.resid[i] -= sp.mass.row_dot(i, &self.c);
+        if modulated || inertial {
+            self.resid.copy_from_slice(&self.q);
+            if modulated {
+                for i in 0..n {
+                    self.resid[i] -= sp.mass.row_dot(i, &self.c);
+                }
             }
-        }
-        if inertial {
-            for i in 0..n {
-                self.resid[i] -= self.inertial[i];
+            if inertial {
+                for i in 0..n {
+                    self.resid[i] -= self.inertial[i];
+                }
             }
+            sp.nt.mul(&self.resid, &mut self.rhs);
+        } else {
+            sp.nt.mul(&self.q, &mut self.rhs);
         }
-        sp.nt.mul(&self.resid, &mut self.rhs);
         let nd = layout.massive.len();
         if nd > 0 {
             if sp.mdd_diagonal {
+                let (rhs, mdd) = (&mut self.rhs[..], &layout.mdd.data[..]);
                 for (a, &k) in layout.massive.iter().enumerate() {
-                    self.rhs[k] *= layout.mdd.data[a * nd + a];
+                    rhs[k] *= mdd[a * nd + a];
                 }
             } else {
                 for (a, &k) in layout.massive.iter().enumerate() {
@@ -591,18 +610,19 @@ impl Evaluator {
     fn constraint_forces(&mut self, layout: &Layout) -> f64 {
         let sp = &layout.sparse;
         let inertial = !layout.triads.is_empty() || layout.mass_modulated;
+        let (resid, vdot, q) = (&mut self.resid[..], &self.vdot[..], &self.q[..]);
         for &i in &layout.plan.lambda_columns {
-            let mut s = sp.mass.row_dot(i, &self.vdot) - self.q[i];
+            let mut s = sp.mass.row_dot(i, vdot) - q[i];
             if inertial {
                 s += self.inertial[i];
             }
-            self.resid[i] = s;
+            resid[i] = s;
         }
         let mut change: f64 = 0.0;
-        for q in 0..layout.constraints.len() {
-            let l = sp.lambda.row_dot(q, &self.resid);
-            change = change.max((l - self.lambda[q]).abs());
-            self.lambda[q] = l;
+        for (k, lambda) in self.lambda.iter_mut().enumerate() {
+            let l = sp.lambda.row_dot(k, resid);
+            change = change.max((l - *lambda).abs());
+            *lambda = l;
         }
         change
     }
@@ -787,12 +807,14 @@ impl Evaluator {
     /// (net of preloads), and — with `storage` — the inertias' and compliances'.
     fn powers(&mut self, layout: &Layout, storage: bool) {
         let plan = &layout.plan;
+        let (efforts, flows, power) = (&self.efforts[..], &self.flows[..], &mut self.power[..]);
         for &(i, a, b) in &plan.dissipator_rows {
-            let mut p = 0.0;
-            for (e, f) in self.efforts[a..b].iter().zip(&self.flows[a..b]) {
-                p += e * f;
+            // Every dissipator has a row; 0 + x is x, so the first term starts the sum.
+            let mut p = efforts[a] * flows[a];
+            for r in a + 1..b {
+                p += efforts[r] * flows[r];
             }
-            self.power[i] = p;
+            power[i] = p;
         }
         let mut preload_power = 0.0;
         for &(_, r, preload) in &plan.preloads {

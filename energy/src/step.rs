@@ -379,11 +379,12 @@ impl Simulation {
 
     /// Adds the current evaluation's powers with `weight` to the step's sums.
     pub(crate) fn stage_sums(&mut self, weight: f64, source: &mut f64) {
+        let (acc, power) = (&mut self.power_acc[..], &self.eval.power[..]);
         for &i in &self.layout.plan.dissipators {
-            self.power_acc[i] += weight * self.eval.power[i];
+            acc[i] += weight * power[i];
         }
         for &i in &self.triad_elements {
-            self.power_acc[i] += weight * self.eval.power[i];
+            acc[i] += weight * power[i];
         }
         for (a, p) in self.port_acc.iter_mut().zip(&self.eval.port_power) {
             *a += weight * p;
@@ -439,16 +440,19 @@ impl Simulation {
                     self.xs.copy_from_slice(&self.x0);
                     self.stage(model, t, 0, 1.0, &mut source)
                         .map_err(|e| fail(e, t))?;
-                    for i in 0..ns {
-                        self.x[i] = self.x0[i] + h * self.k[0][i];
+                    for ((x, x0), k) in self.x.iter_mut().zip(&self.x0).zip(&self.k[0]) {
+                        *x = x0 + h * k;
                     }
                 }
                 Integrator::Rk4 | Integrator::Implicit => {
                     let c = [0.0, 0.5, 0.5, 1.0];
                     for s in 0..4 {
                         if s > 0 {
-                            for i in 0..ns {
-                                self.xs[i] = self.x0[i] + c[s] * h * self.k[s - 1][i];
+                            let ch = c[s] * h;
+                            for ((xs, x0), k) in
+                                self.xs.iter_mut().zip(&self.x0).zip(&self.k[s - 1])
+                            {
+                                *xs = x0 + ch * k;
                             }
                         } else {
                             self.xs.copy_from_slice(&self.x0);
@@ -457,13 +461,9 @@ impl Simulation {
                         self.stage(model, ts, s, RK4_WEIGHTS[s], &mut source)
                             .map_err(|e| fail(e, ts))?;
                     }
-                    for i in 0..ns {
-                        self.x[i] = self.x0[i]
-                            + h / 6.0
-                                * (self.k[0][i]
-                                    + 2.0 * self.k[1][i]
-                                    + 2.0 * self.k[2][i]
-                                    + self.k[3][i]);
+                    let [k0, k1, k2, k3] = &self.k;
+                    for (i, x) in self.x.iter_mut().enumerate() {
+                        *x = self.x0[i] + h / 6.0 * (k0[i] + 2.0 * k1[i] + 2.0 * k2[i] + k3[i]);
                     }
                 }
             }
