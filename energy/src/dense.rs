@@ -104,8 +104,8 @@ pub fn cholesky_solve(l: &[f64], n: usize, stride: usize, b: &mut [f64]) {
 
 /// Where a Cholesky factor of [`cholesky`] can be non-zero: row `i` from its first
 /// non-zero column on (the factor keeps each row's leading zeros), and, per column, the
-/// rows below the diagonal that reach it. A solve on it skips only exact zeros, so it
-/// gives the bits of [`cholesky_solve`] at the cost of the envelope instead of `n²`.
+/// rows below the diagonal that reach it. A solve on it skips only exact zeros and
+/// multiplies by reciprocal diagonals, at the cost of the envelope instead of `n²`.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Envelope {
     /// First non-zero column of each row (the row itself when none before the diagonal).
@@ -114,6 +114,9 @@ pub struct Envelope {
     col_start: Vec<usize>,
     /// Rows `k > i` whose envelope reaches column `i`, ascending, column after column.
     col_rows: Vec<usize>,
+    /// Reciprocal of each diagonal entry (a product is much cheaper than a division in
+    /// the solve's dependency chain).
+    inv_diag: Vec<f64>,
 }
 
 impl Envelope {
@@ -123,6 +126,7 @@ impl Envelope {
             first: Vec::with_capacity(n),
             col_start: Vec::with_capacity(n + 1),
             col_rows: Vec::with_capacity(n * n.saturating_sub(1) / 2),
+            inv_diag: Vec::with_capacity(n),
         }
     }
 
@@ -140,29 +144,34 @@ impl Envelope {
                 .extend((i + 1..n).filter(|&k| self.first[k] <= i));
         }
         self.col_start.push(self.col_rows.len());
+        self.inv_diag.clear();
+        self.inv_diag
+            .extend((0..n).map(|i| 1.0 / l[i * stride + i]));
     }
 
     /// Whether it describes an `n × n` factor.
     pub fn fits(&self, n: usize) -> bool {
-        self.first.len() == n && self.col_start.len() == n + 1
+        self.first.len() == n && self.col_start.len() == n + 1 && self.inv_diag.len() == n
     }
 
-    /// Solves `L Lᵀ x = b` in place, visiting only the envelope.
+    /// Solves `L Lᵀ x = b` in place, visiting only the envelope (to rounding, the
+    /// solution of [`cholesky_solve`]).
     pub fn solve(&self, l: &[f64], stride: usize, b: &mut [f64]) {
         let n = self.first.len();
+        let b = &mut b[..n];
         for i in 0..n {
             let mut s = b[i];
             for k in self.first[i]..i {
                 s -= l[i * stride + k] * b[k];
             }
-            b[i] = s / l[i * stride + i];
+            b[i] = s * self.inv_diag[i];
         }
         for i in (0..n).rev() {
             let mut s = b[i];
             for &k in &self.col_rows[self.col_start[i]..self.col_start[i + 1]] {
                 s -= l[k * stride + i] * b[k];
             }
-            b[i] = s / l[i * stride + i];
+            b[i] = s * self.inv_diag[i];
         }
     }
 }
@@ -231,7 +240,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_envelope_solve_gives_the_dense_solve_bit_for_bit() {
+    fn the_envelope_solve_gives_the_dense_solve() {
         // A mass-matrix-like pattern: a coupled block (0-2), a lone row (3), a row
         // coupled to the block's start (4) and one to the lone row (5).
         let n = 6;
@@ -256,7 +265,12 @@ mod tests {
         let (mut dense, mut sparse) = (b0, b0);
         cholesky_solve(&a, n, n, &mut dense);
         env.solve(&a, n, &mut sparse);
-        assert_eq!(dense.map(f64::to_bits), sparse.map(f64::to_bits));
+        for (d, e) in dense.iter().zip(&sparse) {
+            assert!(
+                (d - e).abs() <= 1e-15 * d.abs().max(1.0),
+                "{dense:?} vs {sparse:?}"
+            );
+        }
     }
 
     #[test]

@@ -110,6 +110,11 @@ pub struct Simulation {
     /// exchange between directions also changes).
     in_triad: Vec<bool>,
     triad_elements: Vec<usize>,
+    /// Kept inertias and compliances outside triads: their power is the change of their
+    /// stored energy over a step.
+    storage_elements: Vec<usize>,
+    /// Removed elements (their meters record 0).
+    removed_elements: Vec<usize>,
 }
 
 const RK4_WEIGHTS: [f64; 4] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
@@ -179,6 +184,8 @@ impl Simulation {
             stored_before: vec![0.0; ne],
             in_triad: vec![false; ne],
             triad_elements: Vec::new(),
+            storage_elements: Vec::new(),
+            removed_elements: Vec::new(),
         };
         for t in &sim.layout.triads {
             for &e in &t.elements {
@@ -186,6 +193,17 @@ impl Simulation {
                 sim.triad_elements.push(e);
             }
         }
+        let l = &sim.layout;
+        // A removed direction's meter records 0 like every removed element's.
+        sim.triad_elements.retain(|&e| !l.removed.contains(e));
+        sim.removed_elements = (0..ne).filter(|&i| l.removed.contains(i)).collect();
+        sim.storage_elements = (0..ne)
+            .filter(|&i| {
+                !l.removed.contains(i)
+                    && !sim.in_triad[i]
+                    && matches!(l.kinds[i], ElementKind::Inertia | ElementKind::Compliance)
+            })
+            .collect();
         sim.refresh(model).map_err(|e| {
             SetupError::Initial(format!(
                 "the equations have no solution at the initial state: {e}"
@@ -246,6 +264,14 @@ impl Simulation {
                 self.implicit.len(),
                 l.n_states()
             ));
+        }
+        let lists = [
+            &self.storage_elements,
+            &self.removed_elements,
+            &self.triad_elements,
+        ];
+        if lists.iter().any(|list| list.iter().any(|&i| i >= ne)) {
+            return Err("the restored state names elements its structure does not have".into());
         }
         if !l.sparse.mdd_diagonal && !l.mdd_envelope.fits(l.massive.len()) {
             return Err("the restored state's mass factor does not fit its structure".into());
@@ -541,22 +567,21 @@ impl Simulation {
         }
         // Meters: storage from the change of stored energy (exact over the step), triad
         // directions and dissipators stage-weighted.
+        let (meters, acc) = (&mut self.meters[..], &self.power_acc[..]);
+        let (stored, before) = (&self.stored[..], &self.stored_before[..]);
+        for &i in &self.storage_elements {
+            meters[i].record((stored[i] - before[i]) / h, h);
+        }
+        for &i in &self.triad_elements {
+            meters[i].record(acc[i], h);
+        }
         let mut dissipated = 0.0;
-        for i in 0..self.meters.len() {
-            let p = if self.layout.removed.contains(i) {
-                0.0
-            } else if self.in_triad[i] {
-                self.power_acc[i]
-            } else if matches!(
-                self.layout.kinds[i],
-                ElementKind::Inertia | ElementKind::Compliance
-            ) {
-                (self.stored[i] - self.stored_before[i]) / h
-            } else {
-                dissipated += self.power_acc[i];
-                self.power_acc[i]
-            };
-            self.meters[i].record(p, h);
+        for &i in &self.layout.plan.dissipators {
+            dissipated += acc[i];
+            meters[i].record(acc[i], h);
+        }
+        for &i in &self.removed_elements {
+            meters[i].record(0.0, h);
         }
         let port: f64 = self.port_acc.iter().sum();
         for (e, p) in self.port_energy.iter_mut().zip(&self.port_acc) {
