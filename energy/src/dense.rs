@@ -131,11 +131,18 @@ impl Envelope {
     }
 
     /// Reads the envelope of the factor in the leading `n × n` block of `l` (row stride
-    /// `stride`).
+    /// `stride`), or of the matrix it will factor (the same), and the factor's diagonal.
     pub fn refresh(&mut self, l: &[f64], n: usize, stride: usize) {
+        self.set_pattern((0..n).map(|i| first_nonzero(l, i, stride)));
+        self.set_diagonal(l, n, stride);
+    }
+
+    /// Sets the envelope from each row's first column that may be non-zero (a
+    /// structural pattern, valid for every value the matrix takes).
+    pub fn set_pattern(&mut self, first: impl Iterator<Item = usize>) {
         self.first.clear();
-        self.first
-            .extend((0..n).map(|i| first_nonzero(l, i, stride)));
+        self.first.extend(first);
+        let n = self.first.len();
         self.col_start.clear();
         self.col_rows.clear();
         for i in 0..n {
@@ -144,14 +151,59 @@ impl Envelope {
                 .extend((i + 1..n).filter(|&k| self.first[k] <= i));
         }
         self.col_start.push(self.col_rows.len());
+    }
+
+    /// Reads the reciprocal diagonal of the factor in `l`.
+    fn set_diagonal(&mut self, l: &[f64], n: usize, stride: usize) {
         self.inv_diag.clear();
         self.inv_diag
             .extend((0..n).map(|i| 1.0 / l[i * stride + i]));
     }
 
+    /// Factors the leading `n × n` block of `a` in place like [`cholesky`], on this
+    /// envelope (which must hold `a`'s pattern: entries left of it are zero), and keeps
+    /// the factor's reciprocal diagonal for [`Envelope::solve`].
+    pub fn factor(&mut self, a: &mut [f64], n: usize, stride: usize, tol: f64) -> bool {
+        if !self.fits_pattern(n) {
+            return false;
+        }
+        let mut scale: f64 = 0.0;
+        for i in 0..n {
+            scale = scale.max(a[i * stride + i].abs());
+        }
+        let floor = tol * scale.max(f64::MIN_POSITIVE);
+        for i in 0..n {
+            let fi = self.first[i];
+            for j in fi..i {
+                let fj = self.first[j];
+                let mut s = a[i * stride + j];
+                for k in fi.max(fj)..j {
+                    s -= a[i * stride + k] * a[j * stride + k];
+                }
+                a[i * stride + j] = s / a[j * stride + j];
+            }
+            let mut d = a[i * stride + i];
+            for k in fi..i {
+                let l = a[i * stride + k];
+                d -= l * l;
+            }
+            if !(d > floor) {
+                return false;
+            }
+            a[i * stride + i] = d.sqrt();
+        }
+        self.set_diagonal(a, n, stride);
+        true
+    }
+
+    /// Whether it holds a pattern for `n` rows.
+    pub fn fits_pattern(&self, n: usize) -> bool {
+        self.first.len() == n && self.col_start.len() == n + 1
+    }
+
     /// Whether it describes an `n × n` factor.
     pub fn fits(&self, n: usize) -> bool {
-        self.first.len() == n && self.col_start.len() == n + 1 && self.inv_diag.len() == n
+        self.fits_pattern(n) && self.inv_diag.len() == n
     }
 
     /// Solves `L Lᵀ x = b` in place, visiting only the envelope (to rounding, the

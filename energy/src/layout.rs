@@ -696,6 +696,11 @@ impl Layout {
         if out.rows != ni || out.cols != ni {
             *out = Mat::zeros(ni, ni);
         }
+        if self.dependent.is_empty() {
+            // No constraint: N is the identity and N M Nᵀ is M.
+            out.data.copy_from_slice(&self.mass.data);
+            return;
+        }
         // M N: column k is M e_{ind k} + Σ_d N[d, k] M e_d.
         for i in 0..n {
             for (k, &c) in self.independent.iter().enumerate() {
@@ -739,9 +744,14 @@ impl Layout {
     /// is diagonal by pattern); false if not positive definite.
     pub fn factor_mass(&mut self, mr: &Mat) -> bool {
         let nd = self.massive.len();
-        for (a, &ka) in self.massive.iter().enumerate() {
-            for (b, &kb) in self.massive.iter().enumerate() {
-                *self.mdd.at_mut(a, b) = mr.at(ka, kb);
+        if nd == mr.rows {
+            // Every independent coordinate has mass (in order): the block is all of it.
+            self.mdd.data.copy_from_slice(&mr.data);
+        } else {
+            for (a, &ka) in self.massive.iter().enumerate() {
+                for (b, &kb) in self.massive.iter().enumerate() {
+                    *self.mdd.at_mut(a, b) = mr.at(ka, kb);
+                }
             }
         }
         if self.sparse.mdd_diagonal {
@@ -755,11 +765,15 @@ impl Layout {
             }
             return true;
         }
-        if !dense::cholesky(&mut self.mdd.data, nd, nd, 1e-12) {
-            return false;
+        if !self.mdd_envelope.fits_pattern(nd) {
+            // Before the structural pattern is known (the first factorization): this
+            // matrix's own.
+            let data = &self.mdd.data;
+            self.mdd_envelope.set_pattern(
+                (0..nd).map(|i| (0..i).find(|&k| data[i * nd + k] != 0.0).unwrap_or(i)),
+            );
         }
-        self.mdd_envelope.refresh(&self.mdd.data, nd, nd);
-        true
+        self.mdd_envelope.factor(&mut self.mdd.data, nd, nd, 1e-12)
     }
 
     fn build_plan(&mut self, structure: &Structure) {
@@ -924,6 +938,14 @@ impl Layout {
             .iter()
             .all(|&a| self.massive.iter().all(|&b| a == b || !mask_r[a * ni + b]));
         self.refresh_sparse_projection();
+        // The factor's envelope from the structural pattern of the massive block: a
+        // coefficient that passes through zero later keeps its place.
+        let massive = &self.massive;
+        self.mdd_envelope.set_pattern((0..massive.len()).map(|a| {
+            (0..a)
+                .find(|&b| mask_r[massive[a] * ni + massive[b]])
+                .unwrap_or(a)
+        }));
         let mr = self.reduced_mass();
         self.factor_mass(&mr);
         self.sparse.mass.refresh(&self.mass, false);
