@@ -389,9 +389,12 @@ fn the_truck_isolated_gives_the_in_process_results_bit_for_bit() {
                 residual.abs() < 2e-4 * activity,
                 "{name}: residual {residual} J of {activity} J"
             );
-            assert_eq!(
-                energy["residual_of_activity"].as_f64().unwrap(),
-                residual.abs() / activity
+            // To rounding: serde_json's default float parser may be one ulp off.
+            let ratio = energy["residual_of_activity"].as_f64().unwrap();
+            let expected = residual.abs() / activity;
+            assert!(
+                (ratio - expected).abs() <= 1e-12 * expected,
+                "{name}: residual_of_activity {ratio}, expected {expected}"
             );
         } else {
             assert!(energy.is_null(), "{name}: {energy}");
