@@ -491,22 +491,26 @@ impl Evaluator {
     /// [`Evaluator::effort_inputs_enter_linearly`]): the laws' forces are kept, the effort
     /// ports' added anew, and the accelerations, constraint forces, derivatives and
     /// powers follow as in [`Evaluator::evaluate`], which gives the same numbers.
-    pub fn evaluate_new_effort_inputs<M: EnergyModel + ?Sized>(
-        &mut self,
-        layout: &Layout,
-        model: &M,
-        t: f64,
-        x: &[f64],
-        want: Want,
-    ) -> Result<(), EvalError> {
+    pub fn evaluate_new_effort_inputs(&mut self, layout: &Layout, want: Want) {
         self.q.copy_from_slice(&self.q_laws);
         self.add_effort_ports(layout);
         self.accelerations(layout);
         if (want.constraint_forces || want.powers) && !layout.constraints.is_empty() {
             self.constraint_forces(layout);
         }
-        self.derivatives_and_powers(layout, model, t, x, want);
-        Ok(())
+        // Only what the effort inputs move: the massive rates and, through v̇, the
+        // constraint forces and the ports' and triads' powers. The flows, efforts,
+        // compliance rates and own derivatives (no law read an input or a constraint
+        // force) and the dissipators' and sources' powers stay the last evaluation's.
+        for (d, &j) in self.dx.iter_mut().zip(&layout.massive) {
+            *d = self.rhs[j];
+        }
+        if want.powers {
+            self.port_powers(layout);
+            if !layout.triads.is_empty() || want.storage {
+                self.inertia_powers(layout);
+            }
+        }
     }
 
     /// `ẇ` of the massive coordinates into `rhs` (by independent position), and `v̇`.
@@ -821,14 +825,7 @@ impl Evaluator {
             preload_power += preload * self.flows[r];
         }
         if storage || !layout.triads.is_empty() {
-            for &(i, r, m) in &plan.inertias {
-                let f = self.flows[r];
-                let mut a = layout.row_dot(r, &self.vdot);
-                if layout.mass_modulated {
-                    a += layout.row_rate_dot(r, &self.rates, &self.v);
-                }
-                self.power[i] = (m * a + self.transport(layout, i)) * f;
-            }
+            self.inertia_powers(layout);
         }
         if storage {
             for &e in &layout.compliance_states {
@@ -840,15 +837,32 @@ impl Evaluator {
                 self.power[e] = (self.efforts[r] - preload) * self.flows[r];
             }
         }
-        for &(p, r) in &plan.effort_ports {
-            self.port_power[p] = self.inputs[p] * self.flows[r];
-        }
-        for &(p, q) in &plan.flow_ports {
-            self.port_power[p] = self.lambda[q] * self.inputs[p];
-        }
+        self.port_powers(layout);
         // Power of the model's source forces, less the preloads they hold up.
         let source: f64 = self.forces.iter().zip(&self.v).map(|(f, v)| f * v).sum();
         self.source_power = source - preload_power;
+    }
+
+    /// Every kept inertia's power `(m a + transport) f`.
+    fn inertia_powers(&mut self, layout: &Layout) {
+        for &(i, r, m) in &layout.plan.inertias {
+            let f = self.flows[r];
+            let mut a = layout.row_dot(r, &self.vdot);
+            if layout.mass_modulated {
+                a += layout.row_rate_dot(r, &self.rates, &self.v);
+            }
+            self.power[i] = (m * a + self.transport(layout, i)) * f;
+        }
+    }
+
+    /// The power into the unit through each port.
+    fn port_powers(&mut self, layout: &Layout) {
+        for &(p, r) in &layout.plan.effort_ports {
+            self.port_power[p] = self.inputs[p] * self.flows[r];
+        }
+        for &(p, q) in &layout.plan.flow_ports {
+            self.port_power[p] = self.lambda[q] * self.inputs[p];
+        }
     }
 }
 

@@ -374,15 +374,12 @@ impl Simulation {
             self.laws_current = false;
             self.eval.evaluate_new_effort_inputs(
                 &self.layout,
-                model,
-                t,
-                &self.xs,
                 Want {
                     powers: true,
                     storage: false,
                     constraint_forces: false,
                 },
-            )?;
+            );
         } else if !(stage == 0 && self.current) {
             self.eval
                 .kinematics(&mut self.layout, model, t, &self.xs[nd..])?;

@@ -12,7 +12,8 @@ use energy::{
 };
 
 /// A mass on a spring and a cubic (model-law) damper to a moving ground, pushed through
-/// an effort port; `gain` is a signal input that scales the damper.
+/// an effort port, with its position as an own state; `gain` is a signal input that
+/// scales the damper.
 struct Driven {
     drive: f64,
     ground_speed: f64,
@@ -55,7 +56,11 @@ impl EnergyModel for Driven {
         ];
         s.port("drive", PortCausality::EffortIn, Row::coord(v));
         s.port("ground", PortCausality::FlowIn, Row::coord(g));
+        s.own_state("position of the mass");
         Ok(s)
+    }
+    fn own_derivatives(&self, e: &Efforts<'_>, dz: &mut [f64]) {
+        dz[0] = e.velocity(0);
     }
     fn efforts(&self, e: &mut Efforts<'_>) {
         self.law_evaluations.set(self.law_evaluations.get() + 1);
