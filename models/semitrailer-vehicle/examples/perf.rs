@@ -2,7 +2,8 @@
 //! torque and a sine steer, printing the time per 1 ms communication step and a checksum
 //! of the outputs (so an optimisation can be checked for identical results).
 //!
-//! `cargo run --release -p semitrailer-vehicle --example perf -- [steps]`
+//! `cargo run --release -p semitrailer-vehicle --example perf -- [steps] [reduced-a]`
+//! (`reduced-a`: the paper's reduction (a), every axle's Jxx, Jyy and Jzz removed).
 
 use fmu_export::{FmuModel, InstanceContext};
 use semitrailer_vehicle::{Fmu, outputs};
@@ -19,6 +20,15 @@ fn main() -> Result<(), String> {
         resource_dir: None,
     };
     let mut u = Fmu::instantiate(&ctx).map_err(|e| e.to_string())?;
+    if std::env::args().nth(2).as_deref() == Some("reduced-a") {
+        for (i, e) in semitrailer_vehicle::elements::table().iter().enumerate() {
+            let axle_inertia = e.name.starts_with("Vehicle\\axle")
+                && ["\\Jxx", "\\Jyy", "\\Jzz"]
+                    .iter()
+                    .any(|j| e.name.ends_with(j));
+            u.removed.set(i, axle_inertia);
+        }
+    }
     u.exit_initialization(0.0).map_err(|e| e.to_string())?;
     let h = 1e-3;
     let start = std::time::Instant::now();
