@@ -46,18 +46,31 @@ impl Mat {
 /// triangle holds L afterwards. Returns false if A is not positive definite (relative to
 /// `tol` times its largest diagonal entry).
 pub fn cholesky(a: &mut [f64], n: usize, stride: usize, tol: f64) -> bool {
+    // Row-by-row (Cholesky–Banachiewicz) on the envelope: the factor keeps each row's
+    // leading zeros, so row i only needs the columns from its first non-zero on. A mass
+    // matrix whose wheel spins couple to nothing else costs its dense block only.
+    let first = |a: &[f64], i: usize| first_nonzero(a, i, stride);
+    cholesky_on(a, n, stride, tol, first)
+}
+
+/// [`cholesky`] with each row's first column that may be non-zero given by `first`
+/// (read before the row is factored).
+fn cholesky_on(
+    a: &mut [f64],
+    n: usize,
+    stride: usize,
+    tol: f64,
+    first: impl Fn(&[f64], usize) -> usize,
+) -> bool {
     let mut scale: f64 = 0.0;
     for i in 0..n {
         scale = scale.max(a[i * stride + i].abs());
     }
     let floor = tol * scale.max(f64::MIN_POSITIVE);
-    // Row-by-row (Cholesky–Banachiewicz) on the envelope: the factor keeps each row's
-    // leading zeros, so row i only needs the columns from its first non-zero on. A mass
-    // matrix whose wheel spins couple to nothing else costs its dense block only.
     for i in 0..n {
-        let fi = first_nonzero(a, i, stride);
+        let fi = first(a, i);
         for j in fi..i {
-            let fj = first_nonzero(a, j, stride);
+            let fj = first(a, j);
             let mut s = a[i * stride + j];
             for k in fi.max(fj)..j {
                 s -= a[i * stride + k] * a[j * stride + k];
@@ -167,30 +180,8 @@ impl Envelope {
         if !self.fits_pattern(n) {
             return false;
         }
-        let mut scale: f64 = 0.0;
-        for i in 0..n {
-            scale = scale.max(a[i * stride + i].abs());
-        }
-        let floor = tol * scale.max(f64::MIN_POSITIVE);
-        for i in 0..n {
-            let fi = self.first[i];
-            for j in fi..i {
-                let fj = self.first[j];
-                let mut s = a[i * stride + j];
-                for k in fi.max(fj)..j {
-                    s -= a[i * stride + k] * a[j * stride + k];
-                }
-                a[i * stride + j] = s / a[j * stride + j];
-            }
-            let mut d = a[i * stride + i];
-            for k in fi..i {
-                let l = a[i * stride + k];
-                d -= l * l;
-            }
-            if !(d > floor) {
-                return false;
-            }
-            a[i * stride + i] = d.sqrt();
+        if !cholesky_on(a, n, stride, tol, |_, i| self.first[i]) {
+            return false;
         }
         self.set_diagonal(a, n, stride);
         true

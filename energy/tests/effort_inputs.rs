@@ -146,49 +146,48 @@ fn a_new_effort_input_alone_reuses_the_laws_and_gives_the_same_bits() {
 fn a_changed_signal_flow_input_or_discrete_state_evaluates_the_laws_again() {
     let steps = 600;
     let full = 1 + steps * 5;
-    // The gain signal changes every step.
-    let (reusing, fresh) = run_pair(
-        Integrator::Rk4,
-        steps,
-        |_| {},
-        |k, m| {
-            m.drive = drive(k);
-            m.gain = 1.1 + 0.1 * (k % 3) as f64;
-        },
-    );
-    // No two consecutive steps (nor the initial evaluation and the first) have the
-    // same gain: nothing is reused.
-    assert_eq!((reusing, fresh), (full, full), "changing signal");
-    // The ground moves every step.
-    let (reusing, fresh) = run_pair(
-        Integrator::Rk4,
-        steps,
-        |_| {},
-        |k, m| {
-            m.drive = drive(k);
-            m.ground_speed = 0.01 * (k + 1) as f64;
-        },
-    );
-    assert_eq!((reusing, fresh), (full, full), "moving ground");
-    // The discrete state changes at every step's start.
-    let (reusing, fresh) = run_pair(
-        Integrator::Rk4,
-        steps,
-        |_| {},
-        |k, m| {
-            m.drive = drive(k);
-            m.switch_next = true;
-        },
-    );
-    assert_eq!((reusing, fresh), (full, full), "discrete state");
-    // The damper law reads the drive: it does not enter linearly.
-    let (reusing, fresh) = run_pair(
-        Integrator::Rk4,
-        steps,
-        |m| m.law_reads_drive = true,
-        |k, m| m.drive = drive(k),
-    );
-    assert_eq!((reusing, fresh), (full, full), "law reads the drive");
+    type Setup = fn(&mut Driven);
+    type Inputs = fn(usize, &mut Driven);
+    let cases: [(&str, Setup, Inputs); 4] = [
+        // No two consecutive steps (nor the initial evaluation and the first) have the
+        // same gain.
+        (
+            "changing signal",
+            |_| {},
+            |k, m| {
+                m.drive = drive(k);
+                m.gain = 1.1 + 0.1 * (k % 3) as f64;
+            },
+        ),
+        // The ground moves every step.
+        (
+            "moving ground",
+            |_| {},
+            |k, m| {
+                m.drive = drive(k);
+                m.ground_speed = 0.01 * (k + 1) as f64;
+            },
+        ),
+        // The discrete state changes at every step's start.
+        (
+            "discrete state",
+            |_| {},
+            |k, m| {
+                m.drive = drive(k);
+                m.switch_next = true;
+            },
+        ),
+        // The damper law reads the drive: it does not enter linearly.
+        (
+            "law reads the drive",
+            |m| m.law_reads_drive = true,
+            |k, m| m.drive = drive(k),
+        ),
+    ];
+    for (label, setup, inputs) in cases {
+        let counts = run_pair(Integrator::Rk4, steps, setup, inputs);
+        assert_eq!(counts, (full, full), "{label}: nothing may be reused");
+    }
 }
 
 #[test]
