@@ -1,10 +1,11 @@
-//! Compiles the C fixture FMUs (`c/wide.c`, `c/faulty.c`) into shared libraries (with the C compiler the `cc` crate
+//! Compiles the C fixture FMUs (`c/wide.c`, `c/faulty.c`, both on `c/fmi2.h`) into shared libraries (with the C compiler the `cc` crate
 //! finds) into OUT_DIR; `src/lib.rs` embeds them.
 
 use std::path::PathBuf;
 
 fn main() {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
+    println!("cargo:rerun-if-changed=c/fmi2.h");
     for name in ["wide", "faulty"] {
         let source = format!("c/{name}.c");
         println!("cargo:rerun-if-changed={source}");
