@@ -24,37 +24,10 @@ impl Case {
     /// Faulty does `fault` at t = 0.5 s; `isolation` is added to Faulty's entry.
     fn new(fault: &str, isolation: &str) -> Case {
         let dir = tempfile::tempdir().unwrap();
-        test_fmus::write_faulty(&dir.path().join("Faulty.fmu")).unwrap();
-        test_fmus::write_wide(&dir.path().join("Wide.fmu")).unwrap();
-        std::fs::write(dir.path().join("u.csv"), "time,u\n0,2\n10,2\n").unwrap();
+        test_fmus::write_fault_chain(dir.path()).unwrap();
         std::fs::write(
             dir.path().join("system.toml"),
-            format!(
-                r#"
-[experiment]
-stop_time = 1.0
-step = 0.1
-[[units]]
-name = "Faulty"
-fmu = "Faulty.fmu"
-parameters = {{ fault = "{fault}", fault_at = 0.5 }}
-{isolation}
-[[units]]
-name = "Wide"
-fmu = "Wide.fmu"
-[[tables]]
-name = "drive"
-file = "u.csv"
-[[connections]]
-from = "drive.u"
-to = "Faulty.u"
-[[connections]]
-from = "Faulty.x"
-to = "Wide.u"
-[record]
-variables = ["Faulty.x", "Wide.y"]
-"#
-            ),
+            test_fmus::fault_chain_system(fault, isolation),
         )
         .unwrap();
         let tmp = dir.path().join("tmp");

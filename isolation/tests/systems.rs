@@ -38,41 +38,19 @@ fn build(text: &str, dir: &Path) -> Result<System, LoadError> {
 
 fn fixture() -> tempfile::TempDir {
     let d = tempfile::tempdir().unwrap();
-    test_fmus::write_faulty(&d.path().join("Faulty.fmu")).unwrap();
-    test_fmus::write_wide(&d.path().join("Wide.fmu")).unwrap();
-    std::fs::write(d.path().join("u.csv"), "time,u\n0,2\n10,2\n").unwrap();
+    test_fmus::write_fault_chain(d.path()).unwrap();
     d
 }
 
-const CHAIN: &str = r#"
-[experiment]
-stop_time = 1.0
-step = 0.1
-[[units]]
-name = "Faulty"
-fmu = "Faulty.fmu"
-isolation = "process"
-parameters = { fault = "segfault", fault_at = 0.5 }
-[[units]]
-name = "Wide"
-fmu = "Wide.fmu"
-[[tables]]
-name = "drive"
-file = "u.csv"
-[[connections]]
-from = "drive.u"
-to = "Faulty.u"
-[[connections]]
-from = "Faulty.x"
-to = "Wide.u"
-[record]
-variables = ["Faulty.x", "Wide.y"]
-"#;
+/// Faulty isolated, segfaulting at t = 0.5 s.
+fn chain() -> String {
+    test_fmus::fault_chain_system("segfault", "isolation = \"process\"")
+}
 
 #[test]
 fn a_segfault_in_an_isolated_unit_fails_the_run_and_keeps_the_results_up_to_it() {
     let d = fixture();
-    let mut system = build(CHAIN, d.path()).unwrap();
+    let mut system = build(&chain(), d.path()).unwrap();
     let Err(RunError::Failed { failure, partial }) = system.run(RunOptions::default()) else {
         panic!("the run should fail");
     };
@@ -156,7 +134,7 @@ to = ["A.u", "B.u"]
 #[test]
 fn a_step_timeout_needs_an_isolated_unit_and_a_positive_number() {
     let d = fixture();
-    let text = CHAIN.replace(
+    let text = chain().replace(
         "isolation = \"process\"",
         "step_timeout = 2.0\n[[units]]\nname = \"C\"\nfmu = \"Wide.fmu\"\nisolation = \"process\"\nstep_timeout = -1.0",
     );

@@ -200,6 +200,46 @@ pub fn write_faulty(path: &Path) -> std::io::Result<()> {
     write_fmu(path, &faulty_description(), "faulty", FAULTY_SO)
 }
 
+/// Writes the fault chain's FMUs (`Faulty.fmu`, `Wide.fmu`) and its input table (`u.csv`,
+/// u = 2 for 10 s) into `dir`.
+pub fn write_fault_chain(dir: &Path) -> std::io::Result<()> {
+    write_faulty(&dir.join("Faulty.fmu"))?;
+    write_wide(&dir.join("Wide.fmu"))?;
+    std::fs::write(dir.join("u.csv"), "time,u\n0,2\n10,2\n")
+}
+
+/// The fault chain's system file (1 s at 0.1 s steps): the table drives Faulty, whose
+/// state feeds Wide; Faulty does `fault` at t = 0.5 s, and `faulty_lines` (such as
+/// `isolation = "process"`) are added to its unit entry.
+pub fn fault_chain_system(fault: &str, faulty_lines: &str) -> String {
+    format!(
+        r#"
+[experiment]
+stop_time = 1.0
+step = 0.1
+[[units]]
+name = "Faulty"
+fmu = "Faulty.fmu"
+parameters = {{ fault = "{fault}", fault_at = 0.5 }}
+{faulty_lines}
+[[units]]
+name = "Wide"
+fmu = "Wide.fmu"
+[[tables]]
+name = "drive"
+file = "u.csv"
+[[connections]]
+from = "drive.u"
+to = "Faulty.u"
+[[connections]]
+from = "Faulty.x"
+to = "Wide.u"
+[record]
+variables = ["Faulty.x", "Wide.y"]
+"#
+    )
+}
+
 fn write_fmu(path: &Path, description: &str, id: &str, binary: &[u8]) -> std::io::Result<()> {
     let mut zip = zip::ZipWriter::new(std::fs::File::create(path)?);
     let options = zip::write::SimpleFileOptions::default()
