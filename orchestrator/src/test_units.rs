@@ -293,6 +293,26 @@ impl Gain {
     }
 }
 
+/// The interface of a signal unit (no ports, any step size): `u` in (vr 0, start 0), `y`
+/// out (vr 1, start `y_start`), then `more`.
+pub(crate) fn signal_interface(
+    y_start: Option<f64>,
+    more: Vec<VariableInfo>,
+    can_save_state: bool,
+) -> UnitInterface {
+    let mut variables = vec![
+        VariableInfo::real("u", 0, Causality::Input, "", Some(0.0)),
+        VariableInfo::real("y", 1, Causality::Output, "", y_start),
+    ];
+    variables.extend(more);
+    UnitInterface {
+        variables,
+        ports: Vec::new(),
+        can_save_state,
+        can_vary_step: true,
+    }
+}
+
 macro_rules! trivial_lifecycle {
     () => {
         fn setup_experiment(
@@ -320,17 +340,14 @@ impl Unit for Gain {
         &self.name
     }
     fn interface(&self) -> UnitInterface {
-        UnitInterface {
-            variables: vec![
-                VariableInfo::real("u", 0, Causality::Input, "", Some(0.0)),
-                VariableInfo::real("y", 1, Causality::Output, "", None),
+        signal_interface(
+            None,
+            vec![
                 VariableInfo::real("k", 2, Causality::Parameter, "", Some(self.k)),
                 VariableInfo::real("c", 3, Causality::Parameter, "", Some(self.c)),
             ],
-            ports: Vec::new(),
-            can_save_state: true,
-            can_vary_step: true,
-        }
+            true,
+        )
     }
     trivial_lifecycle!();
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), UnitError> {
@@ -396,15 +413,7 @@ impl Unit for Integrator {
         &self.name
     }
     fn interface(&self) -> UnitInterface {
-        UnitInterface {
-            variables: vec![
-                VariableInfo::real("u", 0, Causality::Input, "", Some(0.0)),
-                VariableInfo::real("y", 1, Causality::Output, "", Some(self.y)),
-            ],
-            ports: Vec::new(),
-            can_save_state: true,
-            can_vary_step: true,
-        }
+        signal_interface(Some(self.y), Vec::new(), true)
     }
     trivial_lifecycle!();
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), UnitError> {
@@ -702,15 +711,7 @@ impl Unit for Failing {
         &self.name
     }
     fn interface(&self) -> UnitInterface {
-        UnitInterface {
-            variables: vec![
-                VariableInfo::real("u", 0, Causality::Input, "", Some(0.0)),
-                VariableInfo::real("y", 1, Causality::Output, "", None),
-            ],
-            ports: Vec::new(),
-            can_save_state: false,
-            can_vary_step: true,
-        }
+        signal_interface(None, Vec::new(), false)
     }
     trivial_lifecycle!();
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), UnitError> {

@@ -3,8 +3,8 @@
 
 use std::sync::{Arc, Mutex};
 
-use crate::test_units::trivial_lifecycle;
-use crate::unit::{Causality, FailureKind, Unit, UnitError, UnitInterface, VariableInfo};
+use crate::test_units::{signal_interface, trivial_lifecycle};
+use crate::unit::{FailureKind, Unit, UnitError, UnitInterface};
 
 use super::bonds::{Bond, BondBook, Side};
 use super::runtime::{Conn, Network, Slot, UnitRt};
@@ -46,15 +46,7 @@ impl Unit for Probe {
         &self.name
     }
     fn interface(&self) -> UnitInterface {
-        UnitInterface {
-            variables: vec![
-                VariableInfo::real("u", 0, Causality::Input, "", Some(0.0)),
-                VariableInfo::real("y", 1, Causality::Output, "", None),
-            ],
-            ports: Vec::new(),
-            can_save_state: true,
-            can_vary_step: true,
-        }
+        signal_interface(None, Vec::new(), true)
     }
     trivial_lifecycle!();
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), UnitError> {
