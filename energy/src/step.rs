@@ -425,8 +425,9 @@ impl Simulation {
         h_comm: f64,
     ) -> Result<(), String> {
         // The host may have set any input or tunable parameter since the last step: the
-        // first stage is evaluated afresh (reuse is only between substeps of one
-        // communication step, whose inputs are held).
+        // first stage is evaluated afresh (a whole evaluation is reused only between
+        // substeps of one communication step, whose inputs are held), unless only effort
+        // inputs changed: then the last evaluation's laws serve (`laws_current`).
         let reusable = self.current && self.signals_unchanged(model);
         self.current = false;
         let same_flows = self.port_inputs_into(model)?;
