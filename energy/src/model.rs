@@ -67,7 +67,9 @@ pub trait EnergyModel {
     /// inputs: if these values, the state and the flow inputs are those of the last
     /// evaluation and no law read a port input, the effort inputs enter the generalized
     /// forces linearly, and the first stage adds them to the last evaluation's forces
-    /// instead of evaluating every law again (the same numbers, bit for bit).
+    /// instead of evaluating every law again (the same numbers, bit for bit). A model that
+    /// reports its signals must read port inputs in its laws only through
+    /// [`Efforts::port_input`] (which the layer sees), never from its own fields.
     fn signal_inputs(&self, s: &mut [f64]) -> Option<usize> {
         let _ = s;
         None
