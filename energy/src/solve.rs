@@ -487,8 +487,8 @@ impl Evaluator {
     }
 
     /// The evaluation at the last evaluation's time and state with new effort inputs
-    /// (the flow inputs, signals and discrete state unchanged, and no law read an input,
-    /// a massless coordinate or a constraint force): the laws' forces are kept, the effort
+    /// (the flow inputs, signals and discrete state unchanged; no massless coordinate, and
+    /// no law read an input or a constraint force): the laws' forces are kept, the effort
     /// ports' added anew, and the accelerations, constraint forces, derivatives and
     /// powers follow as in [`Evaluator::evaluate`], which gives the same numbers.
     pub fn evaluate_new_effort_inputs(&mut self, layout: &Layout, want: Want) {
