@@ -7,7 +7,7 @@
 //!
 //! On the SDK's energy layer: the laws and rows are in [`model`] (with the kinematics of
 //! [`frame`]), the parameters in [`params`], the element table in [`elements`], the tyre
-//! in [`tyre`]; the layer derives the equations of any removal set. This module is the
+//! in [`tyre`](mod@tyre); the layer derives the equations of any removal set. This module is the
 //! declaration and the outputs.
 #![forbid(unsafe_code)]
 

@@ -66,7 +66,7 @@ pub struct MagicFormula {
 }
 
 impl MagicFormula {
-    /// The "315/80 R22.5 typical truck tyre (Pacejka book)" PAC2002 set, sheet §6 [S8]
+    /// The "315/80 R22.5 typical truck tyre (Pacejka book)" PAC2002 set, sheet §6 \[S8\]
     /// (B), with the peak friction scaled to μ ≈ 0.8 at 25 kN (LMUX 0.94, LMUY 1.05:
     /// sheet §6 "peak friction, dry asphalt", B).
     pub const TRUCK_22_5: MagicFormula = MagicFormula {
@@ -179,7 +179,7 @@ pub struct Params {
     pub m_tractor: f64,
     /// Tractor sprung CG rearward of the steer axle (m), §2 (C).
     pub x_tractor_cg: f64,
-    /// Tractor sprung CG height (m), §2 (B [S14]).
+    /// Tractor sprung CG height (m), §2 (B \[S14\]).
     pub h_tractor_cg: f64,
     /// Tractor sprung-mass roll, pitch, yaw inertia about its CG (kg·m²), §2 (C).
     pub j_tractor: [f64; 3],
@@ -193,7 +193,7 @@ pub struct Params {
     pub j_trailer: [f64; 3],
     /// Kingpin (fifth wheel) rearward of the steer axle (m), §3 (C).
     pub x_kingpin: f64,
-    /// Fifth-wheel height (m), §3 (A [S1]: 65 in).
+    /// Fifth-wheel height (m), §3 (A \[S1\]: 65 in).
     pub h_kingpin: f64,
     /// The six axles, §2–§4.
     pub axles: [Axle; N_AXLES],
