@@ -2,38 +2,13 @@
 //! allocator (this test binary only) sees zero allocations over 1000 steps of set 2
 //! inputs, fmi2DoStep and get 3 outputs, after a first step.
 
-#![allow(unsafe_code)] // the counting allocator: a GlobalAlloc impl
-
-use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use orchestrator::Unit;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: every method forwards to the system allocator unchanged, so `Counting` upholds
-// `GlobalAlloc`'s contract exactly as `System` does; counting has no effect on memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.realloc(ptr, layout, new_size) }
-    }
-}
+#[path = "../../tests/support/count_alloc.rs"]
+mod count_alloc;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: count_alloc::Counting = count_alloc::Counting;
 
 #[test]
 fn stepping_an_isolated_unit_allocates_nothing() {
@@ -62,11 +37,11 @@ fn stepping_an_isolated_unit_allocates_nothing() {
     };
     step(0);
     step(1);
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = count_alloc::allocations();
     for k in 2..1002 {
         step(k);
     }
-    let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    let allocations = count_alloc::allocations() - before;
     assert_eq!(allocations, 0, "allocations in 1000 isolated steps");
     assert_eq!(n[0], 1002, "steps taken");
     assert_eq!(out[0], 1001.0 * 1e-3, "y = u");

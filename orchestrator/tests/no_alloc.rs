@@ -4,42 +4,18 @@
 //! The progress callback is called once per 1/200 of the run; it samples the allocation
 //! counter there, so the count between two callbacks covers only stepping and recording.
 
-use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
 use std::path::Path;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use orchestrator::spec::SystemSpec;
 use orchestrator::test_units::{Gain, Inertia, Integrator, SpringInertia};
 use orchestrator::{RunOptions, System, Unit, UnitError};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-// A counting allocator needs `unsafe` (denied workspace-wide): this test binary only.
-#[allow(unsafe_code)]
-// SAFETY: every method forwards to the system allocator unchanged, so `Counting` upholds
-// `GlobalAlloc`'s contract exactly as `System` does; counting has no effect on memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.realloc(ptr, layout, new_size) }
-    }
-}
+#[path = "../../tests/support/count_alloc.rs"]
+mod count_alloc;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: count_alloc::Counting = count_alloc::Counting;
 
 const SYSTEM: &str = r#"
 [experiment]
@@ -103,7 +79,7 @@ fn twenty_thousand_steps_allocate_nothing() {
         let samples: &'static Mutex<Vec<(f64, u64)>> =
             Box::leak(Box::new(Mutex::new(Vec::with_capacity(1000))));
         let progress = Box::new(move |t: f64, _stop: f64| {
-            let n = ALLOCATIONS.load(Ordering::Relaxed);
+            let n = count_alloc::allocations();
             samples.lock().unwrap().push((t, n));
         });
         let r = sys

@@ -4,40 +4,15 @@
 //! and the implicit scheme (Jacobians, rejected steps, brake-stiction events and
 //! restarts included) — after a warm-up step.
 
-use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use fmu_export::{FmuModel, InstanceContext};
 use vehicle_pitch::Fmu;
 use vehicle_pitch::elements::*;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-// A counting allocator needs `unsafe` (denied workspace-wide): this test binary only.
-#[allow(unsafe_code)]
-// SAFETY: every method forwards to the system allocator unchanged, so `Counting` upholds
-// `GlobalAlloc`'s contract exactly as `System` does; counting has no effect on memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { SystemAlloc.realloc(ptr, layout, new_size) }
-    }
-}
+#[path = "../../../tests/support/count_alloc.rs"]
+mod count_alloc;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: count_alloc::Counting = count_alloc::Counting;
 
 fn reduced() -> energy::RemovalSet {
     let mut r = energy::RemovalSet::NONE;
@@ -77,7 +52,7 @@ fn main() {
             // Warm-up: the first step of a scheme may size nothing, but be safe.
             u.model.inputs.brake = 0.5;
             u.do_step(0.0, h).unwrap();
-            let before = ALLOCATIONS.load(Ordering::Relaxed);
+            let before = count_alloc::allocations();
             let n = (30.0 / h) as usize;
             for k in 1..n {
                 let t = k as f64 * h;
@@ -93,7 +68,7 @@ fn main() {
                 u.model.inputs.brake = brake;
                 u.do_step(t, h).unwrap();
             }
-            let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
+            let count = count_alloc::allocations() - before;
             let sim = u.sim().unwrap();
             println!(
                 "{what} integrator {code}: {count} allocations in {n} steps (implicit: {} accepted, {} rejected, {} Jacobians)",
