@@ -133,7 +133,7 @@ pub struct Envelope {
 }
 
 impl Envelope {
-    /// Buffers for an `n × n` factor (no allocation in [`Envelope::refresh`] after this).
+    /// Buffers for an `n × n` factor (no allocation in [`Envelope::factor`] after this).
     pub fn new(n: usize) -> Self {
         Envelope {
             first: Vec::with_capacity(n),
@@ -143,11 +143,10 @@ impl Envelope {
         }
     }
 
-    /// Reads the envelope of the factor in the leading `n × n` block of `l` (row stride
-    /// `stride`), or of the matrix it will factor (the same), and the factor's diagonal.
-    pub fn refresh(&mut self, l: &[f64], n: usize, stride: usize) {
-        self.set_pattern((0..n).map(|i| first_nonzero(l, i, stride)));
-        self.set_diagonal(l, n, stride);
+    /// Sets the envelope to the pattern of the leading `n × n` block of `a` (row stride
+    /// `stride`): the matrix to factor, or its factor (the same pattern).
+    pub fn set_pattern_of(&mut self, a: &[f64], n: usize, stride: usize) {
+        self.set_pattern((0..n).map(|i| first_nonzero(a, i, stride)));
     }
 
     /// Sets the envelope from each row's first column that may be non-zero (a
@@ -283,7 +282,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_envelope_solve_gives_the_dense_solve() {
+    fn the_envelope_factor_and_solve_give_the_dense_ones() {
         // A mass-matrix-like pattern: a coupled block (0-2), a lone row (3), a row
         // coupled to the block's start (4) and one to the lone row (5).
         let n = 6;
@@ -300,14 +299,16 @@ mod tests {
         put(2, 0, 0.3);
         put(4, 0, 0.9);
         put(5, 3, -1.1);
-        assert!(cholesky(&mut a, n, n, 1e-14));
         let mut env = Envelope::new(n);
-        env.refresh(&a, n, n);
+        env.set_pattern_of(&a, n, n);
         assert_eq!(env.first, [0, 0, 0, 3, 0, 3]);
+        let mut factor = a.clone();
+        assert!(cholesky(&mut a, n, n, 1e-14));
+        assert!(env.factor(&mut factor, n, n, 1e-14));
         let b0 = [1.0, -2.0, 0.5, 3.0, -0.25, 4.0];
         let (mut dense, mut sparse) = (b0, b0);
         cholesky_solve(&a, n, n, &mut dense);
-        env.solve(&a, n, &mut sparse);
+        env.solve(&factor, n, &mut sparse);
         for (d, e) in dense.iter().zip(&sparse) {
             assert!(
                 (d - e).abs() <= 1e-15 * d.abs().max(1.0),

@@ -768,10 +768,7 @@ impl Layout {
         if !self.mdd_envelope.fits_pattern(nd) {
             // Before the structural pattern is known (the first factorization): this
             // matrix's own.
-            let data = &self.mdd.data;
-            self.mdd_envelope.set_pattern(
-                (0..nd).map(|i| (0..i).find(|&k| data[i * nd + k] != 0.0).unwrap_or(i)),
-            );
+            self.mdd_envelope.set_pattern_of(&self.mdd.data, nd, nd);
         }
         self.mdd_envelope.factor(&mut self.mdd.data, nd, nd, 1e-12)
     }

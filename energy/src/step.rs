@@ -105,10 +105,9 @@ pub struct Simulation {
     power_acc: Vec<f64>,
     port_acc: Vec<f64>,
     stored_before: Vec<f64>,
-    /// Element belongs to a triad: its power is the generalized force of its direction
-    /// times its flow, not the change of its own kinetic energy (which the gyroscopic
+    /// Kept elements of triads: their power is the generalized force of their direction
+    /// times its flow, not the change of their own kinetic energy (which the gyroscopic
     /// exchange between directions also changes).
-    in_triad: Vec<bool>,
     triad_elements: Vec<usize>,
     /// Kept inertias and compliances outside triads: their power is the change of their
     /// stored energy over a step.
@@ -182,14 +181,14 @@ impl Simulation {
             power_acc: vec![0.0; ne],
             port_acc: vec![0.0; n_ports],
             stored_before: vec![0.0; ne],
-            in_triad: vec![false; ne],
             triad_elements: Vec::new(),
             storage_elements: Vec::new(),
             removed_elements: Vec::new(),
         };
+        let mut in_triad = vec![false; ne];
         for t in &sim.layout.triads {
             for &e in &t.elements {
-                sim.in_triad[e] = true;
+                in_triad[e] = true;
                 sim.triad_elements.push(e);
             }
         }
@@ -200,7 +199,7 @@ impl Simulation {
         sim.storage_elements = (0..ne)
             .filter(|&i| {
                 !l.removed.contains(i)
-                    && !sim.in_triad[i]
+                    && !in_triad[i]
                     && matches!(l.kinds[i], ElementKind::Inertia | ElementKind::Compliance)
             })
             .collect();
@@ -505,15 +504,16 @@ impl Simulation {
     /// Whether the model's signal inputs are those of the last evaluation that ended a
     /// step (never when the model cannot say).
     fn signals_unchanged<M: EnergyModel + ?Sized>(&self, model: &M) -> bool {
-        let Some((n, last)) = &self.signals else {
-            return false;
-        };
-        let mut now = [0.0; MAX_SIGNALS];
-        model.signal_inputs(&mut now) == Some(*n)
-            && now[..*n]
-                .iter()
-                .zip(&last[..*n])
-                .all(|(a, b)| a.to_bits() == b.to_bits())
+        match (&self.signals, signal_inputs(model)) {
+            (Some((n, last)), Some((m, now))) => {
+                n == &m
+                    && now[..m]
+                        .iter()
+                        .zip(&last[..m])
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+            }
+            _ => false,
+        }
     }
 
     /// Reads the port inputs for a communication step; returns whether the flow inputs
@@ -617,11 +617,7 @@ impl Simulation {
         self.stored_energies(model);
         self.current = true;
         self.laws_current = false;
-        let mut now = [0.0; MAX_SIGNALS];
-        self.signals = model
-            .signal_inputs(&mut now)
-            .filter(|&n| n <= MAX_SIGNALS)
-            .map(|n| (n, now));
+        self.signals = signal_inputs(model);
         Ok(())
     }
 
@@ -686,4 +682,14 @@ impl Simulation {
         self.current = false;
         &mut self.x[at]
     }
+}
+
+/// The model's signal inputs with their count (`None` when it cannot say, or reports more
+/// than [`MAX_SIGNALS`]).
+fn signal_inputs<M: EnergyModel + ?Sized>(model: &M) -> Option<(usize, [f64; MAX_SIGNALS])> {
+    let mut now = [0.0; MAX_SIGNALS];
+    model
+        .signal_inputs(&mut now)
+        .filter(|&n| n <= MAX_SIGNALS)
+        .map(|n| (n, now))
 }
