@@ -186,6 +186,11 @@ impl Envelope {
         true
     }
 
+    /// The reciprocal diagonal of the last factor.
+    pub fn inv_diag(&self) -> &[f64] {
+        &self.inv_diag
+    }
+
     /// Whether it holds a pattern for `n` rows.
     pub fn fits_pattern(&self, n: usize) -> bool {
         self.first.len() == n && self.col_start.len() == n + 1

@@ -14,6 +14,7 @@
 pub mod annotation;
 pub mod dense;
 pub mod implicit;
+pub mod kernel;
 pub mod layout;
 pub mod model;
 pub mod solve;
@@ -24,6 +25,7 @@ pub mod transfer;
 
 pub use layout::{Layout, RemovalError};
 pub use model::{Efforts, EnergyModel, Kinematics, StepView};
+pub use solve::Evaluator;
 pub use step::{EnergyBalance, Simulation};
 pub use structure::{Coord, Element, Law, Port, PortCausality, Realization, Row, Structure, Triad};
 

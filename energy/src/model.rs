@@ -75,6 +75,13 @@ pub trait EnergyModel {
         None
     }
 
+    /// The model's compiled kernels ([`crate::kernel`], written by `cargo xtask
+    /// kernels`): a layout with one's pattern runs it instead of interpreting its plan,
+    /// with the same results bit for bit. None by default.
+    fn kernels(&self) -> &'static [&'static crate::kernel::Kernel] {
+        &[]
+    }
+
     /// A guess of the full model's velocities at the start; the layer keeps the
     /// independent ones and makes the rest consistent with the constraints.
     fn initial_velocities(&self, v: &mut [f64]) {

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::implicit::{Rosenbrock, Tolerances};
+use crate::kernel::KernelSlot;
 use crate::layout::{Layout, RemovalError};
 use crate::model::{EnergyModel, MAX_SIGNALS, StepView};
 use crate::solve::{EvalError, Evaluator, Want};
@@ -135,7 +136,8 @@ impl Simulation {
             )));
         }
         let structure = model.structure(&removed).map_err(SetupError::Model)?;
-        let layout = Layout::new(&structure, names, removed).map_err(SetupError::Removal)?;
+        let mut layout = Layout::new(&structure, names, removed).map_err(SetupError::Removal)?;
+        layout.kernel = KernelSlot::choose(&layout, model.kernels());
         let mut eval = Evaluator::new(&layout);
         let nd = layout.massive.len();
         let nc = layout.compliance_states.len();
@@ -427,6 +429,10 @@ impl Simulation {
         // first stage is evaluated afresh (a whole evaluation is reused only between
         // substeps of one communication step, whose inputs are held), unless only effort
         // inputs changed: then the last evaluation's laws serve (`laws_current`).
+        if !self.layout.kernel.chosen() {
+            // A deserialized state: the kernel (a compiled function) is chosen again.
+            self.layout.kernel = KernelSlot::choose(&self.layout, model.kernels());
+        }
         let reusable = self.current && self.signals_unchanged(model);
         self.current = false;
         let same_flows = self.port_inputs_into(model)?;

@@ -18,6 +18,7 @@ pub use plan::{Plan, SparseViews};
 
 use crate::RemovalSet;
 use crate::dense::{self, Mat};
+use crate::kernel::KernelSlot;
 use crate::structure::{ElementKind, Law, PortCausality, Realization, Row, Structure};
 
 /// A triad of the layout: element indices and the rows of its frame's angular velocity.
@@ -137,6 +138,10 @@ pub struct Layout {
     pub sparse: SparseViews,
     /// Index lists of the evaluation (which rows and elements each phase touches).
     pub plan: Plan,
+    /// The model's compiled kernel for this pattern, if it has one
+    /// ([`crate::kernel`]; chosen again after deserialization).
+    #[serde(skip)]
+    pub kernel: KernelSlot,
 }
 
 const RANK_TOL: f64 = 1e-10;
@@ -305,6 +310,7 @@ impl Layout {
             has_modulated_rows: false,
             sparse: SparseViews::default(),
             plan: Plan::default(),
+            kernel: KernelSlot::default(),
         };
         layout.has_modulated_rows = layout.row_modulated.iter().any(|&m| m);
         layout.constraints_modulated = layout

@@ -98,11 +98,12 @@ pub struct Evaluator {
     /// Factor on the effort of every row (1; a resistance's dissipation scale, set by
     /// [`crate::Simulation::set_dissipation_scales`]).
     pub row_scale: Vec<f64>,
-    rhs: Vec<f64>,
-    /// `M v̇ + inertial − Q` (the constraint forces' right-hand side).
-    resid: Vec<f64>,
-    /// Massive right-hand side gathered for the Cholesky solve.
-    gathered: Vec<f64>,
+    /// Reduced accelerations `ẇ` by independent position (massless: 0).
+    pub rhs: Vec<f64>,
+    /// `M v̇ + inertial − Q` (the constraint forces' right-hand side; scratch).
+    pub resid: Vec<f64>,
+    /// Massive right-hand side gathered for the Cholesky solve (scratch).
+    pub gathered: Vec<f64>,
     /// Massless residual, at the iterate and at a perturbed point.
     ga: Vec<f64>,
     gp: Vec<f64>,
@@ -240,12 +241,18 @@ impl Evaluator {
     ) -> Result<(), EvalError> {
         let nd = layout.massive.len();
         let nc = layout.compliance_states.len();
-        let (w, delta) = (&mut self.w[..], &mut self.delta[..]);
-        for (&j, &xk) in layout.massive.iter().zip(x) {
-            w[j] = xk;
-        }
-        for (&e, &xk) in layout.compliance_states.iter().zip(&x[nd..]) {
-            delta[e] = xk;
+        if !layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.scatter)(layout, self, x))
+        {
+            let (w, delta) = (&mut self.w[..], &mut self.delta[..]);
+            for (&j, &xk) in layout.massive.iter().zip(x) {
+                w[j] = xk;
+            }
+            for (&e, &xk) in layout.compliance_states.iter().zip(&x[nd..]) {
+                delta[e] = xk;
+            }
         }
         let own = &x[nd + nc..];
         for &(q, p) in &layout.plan.flow_inputs {
@@ -320,12 +327,18 @@ impl Evaluator {
     ) {
         let nd = layout.massive.len();
         let nc = layout.compliance_states.len();
-        let (dx, rhs, flows) = (&mut self.dx[..], &self.rhs[..], &self.flows[..]);
-        for (d, &j) in dx.iter_mut().zip(&layout.massive) {
-            *d = rhs[j];
-        }
-        for (d, &r) in dx[nd..].iter_mut().zip(&layout.plan.compliance_rows) {
-            *d = flows[r];
+        if !layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.derivatives)(layout, self))
+        {
+            let (dx, rhs, flows) = (&mut self.dx[..], &self.rhs[..], &self.flows[..]);
+            for (d, &j) in dx.iter_mut().zip(&layout.massive) {
+                *d = rhs[j];
+            }
+            for (d, &r) in dx[nd..].iter_mut().zip(&layout.plan.compliance_rows) {
+                *d = flows[r];
+            }
         }
         if layout.n_own > 0 {
             let own = &x[nd + nc..];
@@ -379,6 +392,9 @@ impl Evaluator {
 
     /// Velocities, flows and the efforts of the layer's linear laws at the current `w`.
     fn flows_at(&mut self, layout: &Layout) {
+        if layout.kernel.get().is_some_and(|k| (k.flows)(layout, self)) {
+            return;
+        }
         let sp = &layout.sparse;
         let plan = &layout.plan;
         sp.n.mul(&self.w, &mut self.v);
@@ -430,7 +446,6 @@ impl Evaluator {
         own: &[f64],
     ) -> bool {
         let plan = &layout.plan;
-        let coefs = &layout.coefs;
         let efforts = &mut self.efforts[..];
         for &r in &plan.model_rows {
             efforts[r] = 0.0;
@@ -443,9 +458,26 @@ impl Evaluator {
         };
         self.input_read |= input_read;
         // Generalized forces.
+        if !layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.gather)(layout, self))
+        {
+            self.gather_forces(layout);
+        }
+        if !plan.effort_ports.is_empty() {
+            self.q_laws.copy_from_slice(&self.q);
+            self.add_effort_ports(layout);
+        }
+        read
+    }
+
+    /// `Q = F − Σ Jᵀ e` from the source forces and every kept element's efforts.
+    fn gather_forces(&mut self, layout: &Layout) {
+        let coefs = &layout.coefs;
         let (q, forces, efforts) = (&mut self.q[..], &self.forces[..], &self.efforts[..]);
         q.copy_from_slice(forces);
-        let terms = &plan.force_terms;
+        let terms = &layout.plan.force_terms;
         if let Some(&(first, _, _)) = terms.first() {
             let (mut c, mut s) = (first, forces[first as usize]);
             for &(ci, r, k) in terms {
@@ -458,11 +490,6 @@ impl Evaluator {
             }
             q[c as usize] = s;
         }
-        if !plan.effort_ports.is_empty() {
-            self.q_laws.copy_from_slice(&self.q);
-            self.add_effort_ports(layout);
-        }
-        read
     }
 
     /// Adds the effort ports' inputs to the generalized forces.
@@ -516,6 +543,13 @@ impl Evaluator {
 
     /// `ẇ` of the massive coordinates into `rhs` (by independent position), and `v̇`.
     fn accelerations(&mut self, layout: &Layout) {
+        if layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.accelerations)(layout, self))
+        {
+            return;
+        }
         let n = layout.n;
         let sp = &layout.sparse;
         // c = P (−Ȧ v) for modulated constraints (the inputs are held: u̇ = 0).
@@ -613,6 +647,13 @@ impl Evaluator {
 
     /// Constraint forces `λ = (AAᵀ)⁻¹A(M v̇ + inertial − Q)`; returns the largest change.
     fn constraint_forces(&mut self, layout: &Layout) -> f64 {
+        if let Some(change) = layout
+            .kernel
+            .get()
+            .and_then(|k| (k.constraint_forces)(layout, self))
+        {
+            return change;
+        }
         let sp = &layout.sparse;
         let inertial = !layout.triads.is_empty() || layout.mass_modulated;
         let (resid, vdot, q) = (&mut self.resid[..], &self.vdot[..], &self.q[..]);
@@ -655,19 +696,27 @@ impl Evaluator {
     /// Powers at the current evaluation: every dissipator's, each port's, the sources'
     /// (net of preloads), and — with `storage` — the inertias' and compliances'.
     fn powers(&mut self, layout: &Layout, storage: bool) {
+        // The kernel gives the dissipators', ports' and sources' powers; the storage
+        // elements' (end of a step only) are interpreted.
+        let kernel = layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.powers)(layout, self));
         let plan = &layout.plan;
         let (efforts, flows, power) = (&self.efforts[..], &self.flows[..], &mut self.power[..]);
-        for &(i, a, b) in &plan.dissipator_rows {
-            // Every dissipator has a row; 0 + x is x, so the first term starts the sum.
-            let mut p = efforts[a] * flows[a];
-            for r in a + 1..b {
-                p += efforts[r] * flows[r];
-            }
-            power[i] = p;
-        }
         let mut preload_power = 0.0;
-        for &(_, r, preload) in &plan.preloads {
-            preload_power += preload * self.flows[r];
+        if !kernel {
+            for &(i, a, b) in &plan.dissipator_rows {
+                // Every dissipator has a row; 0 + x is x, so the first term starts the sum.
+                let mut p = efforts[a] * flows[a];
+                for r in a + 1..b {
+                    p += efforts[r] * flows[r];
+                }
+                power[i] = p;
+            }
+            for &(_, r, preload) in &plan.preloads {
+                preload_power += preload * self.flows[r];
+            }
         }
         if storage || !layout.triads.is_empty() {
             self.inertia_powers(layout);
@@ -682,10 +731,12 @@ impl Evaluator {
                 self.power[e] = (self.efforts[r] - preload) * self.flows[r];
             }
         }
-        self.port_powers(layout);
-        // Power of the model's source forces, less the preloads they hold up.
-        let source: f64 = self.forces.iter().zip(&self.v).map(|(f, v)| f * v).sum();
-        self.source_power = source - preload_power;
+        if !kernel {
+            self.port_powers(layout);
+            // Power of the model's source forces, less the preloads they hold up.
+            let source: f64 = self.forces.iter().zip(&self.v).map(|(f, v)| f * v).sum();
+            self.source_power = source - preload_power;
+        }
     }
 
     /// Every kept inertia's power `(m a + transport) f`.

@@ -12,6 +12,8 @@
 
 pub mod coupling;
 pub mod elements;
+#[rustfmt::skip]
+mod kernel;
 pub mod model;
 pub mod params;
 pub mod shift;

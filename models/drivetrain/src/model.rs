@@ -265,6 +265,12 @@ impl EnergyModel for Drivetrain {
         Ok(s)
     }
 
+    /// The full drivetrain's compiled kernel.
+    fn kernels(&self) -> &'static [&'static energy::kernel::Kernel] {
+        static KERNELS: [&energy::kernel::Kernel; 1] = [&crate::kernel::FULL];
+        &KERNELS
+    }
+
     /// The gear ratio moves only during a blend (and once more when it ends).
     fn kinematics_may_change(&self, previous: f64, t: f64) -> bool {
         self.shift.shifting(t) || self.shift.shifting(previous)

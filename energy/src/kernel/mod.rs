@@ -1,0 +1,208 @@
+//! Ahead-of-time kernels: the index-heavy parts of an evaluation — velocities and flows,
+//! the layer's linear laws, generalized forces, accelerations, constraint forces,
+//! derivatives and powers — for one structural pattern, as straight-line Rust that
+//! [`generate`] writes and a model crate compiles in (`cargo xtask kernels`).
+//!
+//! Why: interpreting the plan costs 8–25 instructions per row term (indices loaded and
+//! checked); the generated code has the indices as constants and costs 2–3. A model
+//! lists its kernels in [`crate::EnergyModel::kernels`]; a unit whose layout has exactly
+//! a kernel's pattern (typically: nothing removed) runs it, every other removal set is
+//! interpreted. Both do the same floating-point operations in the same order, so the
+//! results are identical bit for bit (the models' tests compare them).
+//!
+//! Supported: layouts without massless coordinates, triads, modulated constraints or
+//! modulated inertia rows ([`pattern`] says why it refuses). Modulated element rows are
+//! fine: the coefficients are read from the layout at run time, as every value is; only
+//! the pattern (which index goes where) is compiled.
+
+mod generate;
+
+pub use generate::generate;
+
+use crate::layout::Layout;
+use crate::solve::Evaluator;
+
+/// One pattern's generated functions. Each returns false (or `None`) when a buffer does
+/// not have the pattern's length, and then the interpreter runs instead.
+pub struct Kernel {
+    /// What it was generated for (for messages and `Debug`).
+    pub name: &'static str,
+    /// The layout's [`pattern`] it was generated from.
+    pub pattern: &'static [u32],
+    /// State into the independent velocities and compliance displacements.
+    pub scatter: fn(&Layout, &mut Evaluator, &[f64]) -> bool,
+    /// Velocities, flows and the efforts of the layer's linear springs and dampers.
+    pub flows: fn(&Layout, &mut Evaluator) -> bool,
+    /// Generalized forces from the source forces and the efforts.
+    pub gather: fn(&Layout, &mut Evaluator) -> bool,
+    /// Reduced accelerations (`rhs`) and `v̇`.
+    pub accelerations: fn(&Layout, &mut Evaluator) -> bool,
+    /// Constraint forces; the largest change.
+    pub constraint_forces: fn(&Layout, &mut Evaluator) -> Option<f64>,
+    /// Massive rates and compliance flows into the derivative.
+    pub derivatives: fn(&Layout, &mut Evaluator) -> bool,
+    /// Dissipator, port and source powers.
+    pub powers: fn(&Layout, &mut Evaluator) -> bool,
+}
+
+impl std::fmt::Debug for Kernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Kernel({})", self.name)
+    }
+}
+
+/// The kernel a layout runs, chosen once per layout (a cache, not state: two layouts
+/// compare equal whatever their slots hold, and a deserialized layout chooses again).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct KernelSlot {
+    kernel: Option<&'static Kernel>,
+    chosen: bool,
+}
+
+impl PartialEq for KernelSlot {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl KernelSlot {
+    /// The chosen kernel, if any.
+    #[inline(always)]
+    pub fn get(&self) -> Option<&'static Kernel> {
+        self.kernel
+    }
+
+    /// Whether a choice was made.
+    pub fn chosen(&self) -> bool {
+        self.chosen
+    }
+
+    /// Chooses among `kernels` the one with `layout`'s pattern (none if no pattern fits).
+    pub fn choose(layout: &Layout, kernels: &'static [&'static Kernel]) -> KernelSlot {
+        let kernel = if kernels.is_empty() {
+            None
+        } else {
+            pattern(layout)
+                .ok()
+                .and_then(|p| kernels.iter().copied().find(|k| k.pattern == p.as_slice()))
+        };
+        KernelSlot {
+            kernel,
+            chosen: true,
+        }
+    }
+
+    /// No kernel, chosen (the interpreter runs; for comparisons).
+    pub fn none() -> KernelSlot {
+        KernelSlot {
+            kernel: None,
+            chosen: true,
+        }
+    }
+}
+
+/// Why a layout has no kernel pattern, if it has none.
+fn unsupported(layout: &Layout) -> Option<&'static str> {
+    if !layout.massless.is_empty() {
+        Some("it has massless coordinates")
+    } else if !layout.triads.is_empty() {
+        Some("it has triads")
+    } else if layout.constraints_modulated {
+        Some("its constraints are modulated")
+    } else if layout.mass_modulated {
+        Some("its inertia rows are modulated")
+    } else {
+        None
+    }
+}
+
+/// Everything a kernel compiles in: buffer lengths, flags and every index list the
+/// evaluation's index-heavy parts read, each as a tagged, length-prefixed section.
+pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
+    if let Some(why) = unsupported(layout) {
+        return Err(format!("no kernel for this layout: {why}"));
+    }
+    let ev = Evaluator::new(layout);
+    let mut p = Pattern(Vec::new());
+    let sp = &layout.sparse;
+    let plan = &layout.plan;
+    p.section(
+        [
+            layout.n,
+            ev.w.len(),
+            ev.flows.len(),
+            layout.coefs.len(),
+            ev.power.len(),
+            ev.inputs.len(),
+            layout.massive.len(),
+            layout.compliance_states.len(),
+            ev.lambda.len(),
+            ev.dx.len(),
+            ev.delta.len(),
+            layout.mdd.data.len(),
+            usize::from(sp.mdd_diagonal),
+        ]
+        .into_iter(),
+    );
+    for csr in [&sp.n, &sp.p, &sp.nt, &sp.mass, &sp.lambda] {
+        p.section(csr.start.iter().copied());
+        p.section(csr.col.iter().copied());
+    }
+    p.section(plan.imposed_rows.iter().copied());
+    p.section(plan.flow_single.iter().flatten().map(|&i| i as usize));
+    p.section(plan.flow_pairs.iter().flatten().map(|&i| i as usize));
+    p.section(triples(&plan.flow_terms));
+    p.section(plan.springs.iter().flat_map(|&(e, r, _, _)| [e, r]));
+    p.section(plan.dampers.iter().map(|&(r, _)| r));
+    p.section(triples(&plan.force_terms));
+    p.section(layout.massive.iter().copied());
+    p.section(layout.compliance_states.iter().copied());
+    p.section(plan.compliance_rows.iter().copied());
+    p.section(layout.mdd_envelope.first.iter().copied());
+    p.section(plan.lambda_columns.iter().copied());
+    p.section(plan.dissipator_rows.iter().flat_map(|&(i, a, b)| [i, a, b]));
+    p.section(plan.preloads.iter().map(|&(_, r, _)| r));
+    p.section(plan.effort_ports.iter().flat_map(|&(q, r)| [q, r]));
+    p.section(plan.flow_ports.iter().flat_map(|&(q, c)| [q, c]));
+    Ok(p.0)
+}
+
+fn triples(t: &[(u32, u32, u32)]) -> impl Iterator<Item = usize> + '_ {
+    t.iter()
+        .flat_map(|&(a, b, c)| [a as usize, b as usize, c as usize])
+}
+
+struct Pattern(Vec<u32>);
+
+impl Pattern {
+    fn section(&mut self, items: impl Iterator<Item = usize>) {
+        let at = self.0.len();
+        self.0.push(0);
+        // Indices of units are far below u32::MAX; a larger one cannot be compiled in.
+        self.0
+            .extend(items.map(|i| u32::try_from(i).unwrap_or(u32::MAX)));
+        self.0[at] = u32::try_from(self.0.len() - at - 1).unwrap_or(u32::MAX);
+    }
+}
+
+/// Environment variable that makes [`check_current`] write the kernel file instead of
+/// comparing (what `cargo xtask kernels` sets).
+pub const WRITE_KERNELS: &str = "PROPER_WRITE_KERNELS";
+
+/// Whether the kernel source at `path` is what [`generate`] writes for `layout` today
+/// (a model crate's test calls it, so a changed structure cannot run a stale kernel
+/// unnoticed: it would merely not be chosen). With [`WRITE_KERNELS`] set it writes the
+/// file instead. The message names the file and the command that renews it.
+pub fn check_current(layout: &Layout, name: &str, origin: &str, path: &str) -> Result<(), String> {
+    let source = generate(layout, name, origin)?;
+    if std::env::var_os(WRITE_KERNELS).is_some() {
+        return std::fs::write(path, &source).map_err(|e| format!("{path}: {e}"));
+    }
+    let have = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    if have != source {
+        return Err(format!(
+            "{path} is not the kernel of today's layout: run `cargo xtask kernels`"
+        ));
+    }
+    Ok(())
+}
