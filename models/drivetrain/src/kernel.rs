@@ -2,7 +2,7 @@
 //! The drivetrain with nothing removed (its default parameters).
 //! The layer runs it when a unit's layout has this pattern and interprets every other.
 
-#![allow(clippy::all, clippy::pedantic, unused_variables)]
+#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut)]
 
 use energy::kernel::Kernel;
 use energy::{Evaluator, Layout};

@@ -10,6 +10,8 @@
 #![forbid(unsafe_code)]
 
 pub mod elements;
+#[rustfmt::skip]
+mod kernel;
 pub mod model;
 pub mod params;
 pub mod tyre;

@@ -236,6 +236,12 @@ impl VehiclePitch {
 }
 
 impl EnergyModel for VehiclePitch {
+    /// The full unit's compiled kernel.
+    fn kernels(&self) -> &'static [&'static energy::kernel::Kernel] {
+        static KERNELS: [&energy::kernel::Kernel; 1] = [&crate::kernel::FULL];
+        &KERNELS
+    }
+
     fn structure(&self, removed: &RemovalSet) -> Result<Structure, String> {
         let (par, der) = (&self.par, &self.der);
         let r = par.r_wheel;

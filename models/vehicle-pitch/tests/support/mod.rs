@@ -1,7 +1,7 @@
 //! The physics tests' view of the unit: a small simulator handle over the FMU model on
 //! the energy layer, with the quantities the checks read (velocities, vertical positions,
 //! deflections, loads) reconstructed from the layer's state.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use energy::{ActivityMeter, Integrator, RemovalSet};
 use fmu_export::{FmuModel, InstanceContext};

@@ -1,0 +1,75 @@
+//! The compiled kernel (`src/kernel.rs`, written by `cargo xtask kernels`): it is the one
+//! the generator writes for today's full layout, the full unit runs it, and it gives the
+//! interpreter's results bit for bit through acceleration, coasting and braking to a hold
+//! (brake stiction's decisions included).
+
+mod support;
+
+use energy::kernel::KernelSlot;
+use energy::{Integrator, RemovalSet};
+use support::*;
+use vehicle_pitch::model::Inputs;
+use vehicle_pitch::params::Params;
+
+const ORIGIN: &str = "VehiclePitch with nothing removed (its default parameters).";
+
+fn full(kernel: bool) -> Sim {
+    let mut s = Sim::new(
+        Params::default(),
+        RemovalSet::NONE,
+        Integrator::Rk4,
+        1e-3,
+        0.0,
+        &Inputs::default(),
+    )
+    .unwrap();
+    if !kernel {
+        s.u.sim.as_mut().unwrap().layout.kernel = KernelSlot::none();
+    }
+    s
+}
+
+fn inputs(t: f64) -> Inputs {
+    let (drive_torque, brake) = if t < 8.0 {
+        (15_000.0 * (1.0 + (3.0 * t).sin()) / 2.0, 0.0)
+    } else if t < 10.0 {
+        (0.0, 0.0)
+    } else {
+        (0.0, 0.3)
+    };
+    Inputs {
+        drive_torque,
+        brake,
+        slope: 0.02,
+    }
+}
+
+#[test]
+fn the_compiled_kernel_is_current_and_chosen() {
+    let s = full(true);
+    let layout = &s.u.sim().unwrap().layout;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/src/kernel.rs");
+    energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap();
+    assert_eq!(layout.kernel.get().map(|k| k.name), Some("FULL"));
+}
+
+#[test]
+fn kernel_and_interpreter_agree_bit_for_bit() {
+    let (mut a, mut b) = (full(true), full(false));
+    for k in 0..20_000 {
+        let u = inputs(k as f64 * 1e-3);
+        a.step(1e-3, &u).unwrap();
+        b.step(1e-3, &u).unwrap();
+        let bits = |s: &Sim| {
+            let l = s.u.sim().unwrap();
+            (
+                s.out.p.map(f64::to_bits),
+                s.out.normal_load.map(f64::to_bits),
+                l.total_activity().to_bits(),
+                l.balance.residual().to_bits(),
+            )
+        };
+        assert_eq!(bits(&a), bits(&b), "step {k}: kernel vs interpreter");
+    }
+    assert!(a.out.p[V].abs() < 0.05, "it ends held by the brake");
+}
