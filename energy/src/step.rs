@@ -403,6 +403,18 @@ impl Simulation {
 
     /// Adds the current evaluation's powers with `weight` to the step's sums.
     pub(crate) fn stage_sums(&mut self, weight: f64, source: &mut f64) {
+        *source += weight * self.eval.source_power;
+        if self.layout.kernel.get().is_some_and(|k| {
+            (k.stage_sums)(
+                &self.layout,
+                &self.eval,
+                &mut self.power_acc,
+                &mut self.port_acc,
+                weight,
+            )
+        }) {
+            return;
+        }
         let (acc, power) = (&mut self.power_acc[..], &self.eval.power[..]);
         for &i in &self.layout.plan.dissipators {
             acc[i] += weight * power[i];
@@ -413,7 +425,6 @@ impl Simulation {
         for (a, p) in self.port_acc.iter_mut().zip(&self.eval.port_power) {
             *a += weight * p;
         }
-        *source += weight * self.eval.source_power;
     }
 
     /// Advances one communication step of length `h_comm`, the port inputs held: fixed

@@ -47,6 +47,8 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
         "constraint_forces",
         "derivatives",
         "powers",
+        "inertia_powers",
+        "stage_sums",
     ] {
         let _ = writeln!(w, "    {f},");
     }
@@ -58,6 +60,8 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     g.constraint_forces(w);
     g.derivatives(w);
     g.powers(w);
+    g.inertia_powers(w);
+    g.stage_sums(w);
     Ok(s)
 }
 
@@ -73,6 +77,15 @@ fn bind(w: &mut String, name: &str, expr: &str, ty: &str, len: usize, mutable: b
         w,
         "    let Ok({name}) = <&{m}[{ty}; {len}]>::try_from(&{m}{expr}[..]) else {{ return {fail}; }};"
     );
+}
+
+/// `0.0 + coefs[k]·x[cols[k]] + …` over kinematics row `r` (what `Layout::row_dot` sums).
+fn layout_row(l: &Layout, r: usize, x: &str) -> String {
+    let mut e = String::from("0.0");
+    for k in l.row_start[r]..l.row_start[r + 1] {
+        let _ = write!(e, " + coefs[{k}] * {x}[{}]", l.cols[k]);
+    }
+    e
 }
 
 /// `0.0 + val[k]·x[col[k]] + …` over row `i` of `csr` (what `Csr::row_dot` sums).
@@ -540,6 +553,93 @@ impl Gen<'_> {
         };
         let _ = writeln!(w, "    let source: f64 = {source};");
         let _ = writeln!(w, "    ev.source_power = source - preload_power;");
+        let _ = writeln!(w, "    true\n}}");
+    }
+
+    fn inertia_powers(&self, w: &mut String) {
+        let (l, ev) = (self.layout, self.ev);
+        let ni = l.plan.inertias.len();
+        self.header(w, "inertia_powers", "", "bool");
+        bind(
+            w,
+            "inertias",
+            "layout.plan.inertias",
+            "(usize, usize, f64)",
+            ni,
+            false,
+            "false",
+        );
+        bind(
+            w,
+            "coefs",
+            "layout.coefs",
+            "f64",
+            l.coefs.len(),
+            false,
+            "false",
+        );
+        bind(
+            w,
+            "flows",
+            "ev.flows",
+            "f64",
+            ev.flows.len(),
+            false,
+            "false",
+        );
+        bind(w, "vdot", "ev.vdot", "f64", ev.vdot.len(), false, "false");
+        bind(w, "power", "ev.power", "f64", ev.power.len(), true, "false");
+        // No triads: the transport term is 0.0 (added, as the interpreter does).
+        for (j, &(i, r, _)) in l.plan.inertias.iter().enumerate() {
+            let _ = writeln!(
+                w,
+                "    power[{i}] = (inertias[{j}].2 * ({}) + 0.0) * flows[{r}];",
+                layout_row(l, r, "vdot")
+            );
+        }
+        let _ = writeln!(w, "    true\n}}");
+    }
+
+    fn stage_sums(&self, w: &mut String) {
+        let (l, ev) = (self.layout, self.ev);
+        let _ = writeln!(
+            w,
+            "\nfn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [f64], weight: f64) -> bool {{"
+        );
+        bind(
+            w,
+            "power",
+            "ev.power",
+            "f64",
+            ev.power.len(),
+            false,
+            "false",
+        );
+        bind(
+            w,
+            "port_power",
+            "ev.port_power",
+            "f64",
+            ev.port_power.len(),
+            false,
+            "false",
+        );
+        bind(w, "acc", "acc", "f64", ev.power.len(), true, "false");
+        bind(
+            w,
+            "port_acc",
+            "port_acc",
+            "f64",
+            ev.port_power.len(),
+            true,
+            "false",
+        );
+        for &i in &l.plan.dissipators {
+            let _ = writeln!(w, "    acc[{i}] += weight * power[{i}];");
+        }
+        for p in 0..ev.port_power.len() {
+            let _ = writeln!(w, "    port_acc[{p}] += weight * port_power[{p}];");
+        }
         let _ = writeln!(w, "    true\n}}");
     }
 }

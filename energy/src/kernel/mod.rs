@@ -43,6 +43,11 @@ pub struct Kernel {
     pub derivatives: fn(&Layout, &mut Evaluator) -> bool,
     /// Dissipator, port and source powers.
     pub powers: fn(&Layout, &mut Evaluator) -> bool,
+    /// Every kept inertia's power `m a f`.
+    pub inertia_powers: fn(&Layout, &mut Evaluator) -> bool,
+    /// A stage's weighted dissipator and port powers added to the step's sums (element
+    /// sums, port sums, weight).
+    pub stage_sums: fn(&Layout, &Evaluator, &mut [f64], &mut [f64], f64) -> bool,
 }
 
 impl std::fmt::Debug for Kernel {
@@ -144,6 +149,8 @@ pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
         ]
         .into_iter(),
     );
+    p.section(layout.row_start.iter().copied());
+    p.section(layout.cols.iter().copied());
     for csr in [&sp.n, &sp.p, &sp.nt, &sp.mass, &sp.lambda] {
         p.section(csr.start.iter().copied());
         p.section(csr.col.iter().copied());
@@ -164,6 +171,8 @@ pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
     p.section(plan.preloads.iter().map(|&(_, r, _)| r));
     p.section(plan.effort_ports.iter().flat_map(|&(q, r)| [q, r]));
     p.section(plan.flow_ports.iter().flat_map(|&(q, c)| [q, c]));
+    p.section(plan.dissipators.iter().copied());
+    p.section(plan.inertias.iter().flat_map(|&(i, r, _)| [i, r]));
     Ok(p.0)
 }
 
@@ -192,11 +201,18 @@ pub const WRITE_KERNELS: &str = "PROPER_WRITE_KERNELS";
 /// Whether the kernel source at `path` is what [`generate`] writes for `layout` today
 /// (a model crate's test calls it, so a changed structure cannot run a stale kernel
 /// unnoticed: it would merely not be chosen). With [`WRITE_KERNELS`] set it writes the
-/// file instead. The message names the file and the command that renews it.
-pub fn check_current(layout: &Layout, name: &str, origin: &str, path: &str) -> Result<(), String> {
+/// file instead and returns true. The message names the file and the command that
+/// renews it.
+pub fn check_current(
+    layout: &Layout,
+    name: &str,
+    origin: &str,
+    path: &str,
+) -> Result<bool, String> {
     let source = generate(layout, name, origin)?;
     if std::env::var_os(WRITE_KERNELS).is_some() {
-        return std::fs::write(path, &source).map_err(|e| format!("{path}: {e}"));
+        std::fs::write(path, &source).map_err(|e| format!("{path}: {e}"))?;
+        return Ok(true);
     }
     let have = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
     if have != source {
@@ -204,5 +220,5 @@ pub fn check_current(layout: &Layout, name: &str, origin: &str, path: &str) -> R
             "{path} is not the kernel of today's layout: run `cargo xtask kernels`"
         ));
     }
-    Ok(())
+    Ok(false)
 }

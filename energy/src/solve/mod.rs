@@ -741,6 +741,13 @@ impl Evaluator {
 
     /// Every kept inertia's power `(m a + transport) f`.
     fn inertia_powers(&mut self, layout: &Layout) {
+        if layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.inertia_powers)(layout, self))
+        {
+            return;
+        }
         for &(i, r, m) in &layout.plan.inertias {
             let f = self.flows[r];
             let mut a = layout.row_dot(r, &self.vdot);

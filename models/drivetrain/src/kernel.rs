@@ -11,7 +11,12 @@ use energy::{Evaluator, Layout};
 pub static FULL: Kernel = Kernel {
     name: "FULL",
     pattern: &[
-        13, 9, 7, 31, 46, 27, 2, 7, 7, 2, 14, 27, 49, 1, 10, 0,
+        13, 9, 7, 31, 46, 27, 2, 7, 7, 2, 14, 27, 49, 1, 32, 0,
+        1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 14, 16, 18, 20, 21, 22,
+        23, 24, 25, 26, 28, 30, 32, 34, 36, 38, 40, 42, 44, 45, 46, 46,
+        0, 1, 1, 3, 0, 2, 2, 3, 1, 2, 2, 3, 3, 4, 1, 2,
+        2, 3, 3, 4, 7, 7, 7, 4, 5, 6, 4, 5, 5, 6, 6, 7,
+        7, 8, 4, 5, 5, 6, 6, 7, 7, 8, 0, 1, 0, 8, 10, 0,
         0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 0, 1, 2, 3, 4, 5,
         6, 10, 0, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 0, 1, 8,
         0, 1, 2, 3, 4, 5, 6, 7, 7, 1, 2, 3, 4, 5, 6, 7,
@@ -36,7 +41,9 @@ pub static FULL: Kernel = Kernel {
         23, 7, 0, 1, 2, 3, 4, 5, 6, 2, 0, 8, 39, 0, 0, 2,
         2, 3, 4, 3, 4, 5, 4, 5, 6, 10, 11, 12, 11, 12, 13, 12,
         13, 14, 13, 14, 15, 14, 15, 16, 23, 24, 25, 24, 25, 26, 25, 26,
-        27, 26, 27, 28, 0, 0, 4, 0, 0, 1, 1,
+        27, 26, 27, 28, 0, 0, 4, 0, 0, 1, 1, 13, 0, 2, 3, 4,
+        10, 11, 12, 13, 14, 23, 24, 25, 26, 14, 1, 2, 5, 6, 6, 7,
+        15, 16, 16, 17, 17, 18, 18, 19,
     ],
     scatter,
     flows,
@@ -45,6 +52,8 @@ pub static FULL: Kernel = Kernel {
     constraint_forces,
     derivatives,
     powers,
+    inertia_powers,
+    stage_sums,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -257,5 +266,44 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     port_power[1] = lambda[1] * inputs[1];
     let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
     ev.source_power = source - preload_power;
+    true
+}
+
+fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
+    let Ok(inertias) = <&[(usize, usize, f64); 7]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    power[1] = (inertias[0].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
+    power[5] = (inertias[1].2 * (0.0 + coefs[6] * vdot[2]) + 0.0) * flows[6];
+    power[6] = (inertias[2].2 * (0.0 + coefs[7] * vdot[3]) + 0.0) * flows[7];
+    power[15] = (inertias[3].2 * (0.0 + coefs[22] * vdot[7]) + 0.0) * flows[16];
+    power[16] = (inertias[4].2 * (0.0 + coefs[23] * vdot[4]) + 0.0) * flows[17];
+    power[17] = (inertias[5].2 * (0.0 + coefs[24] * vdot[5]) + 0.0) * flows[18];
+    power[18] = (inertias[6].2 * (0.0 + coefs[25] * vdot[6]) + 0.0) * flows[19];
+    true
+}
+
+fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [f64], weight: f64) -> bool {
+    let Ok(power) = <&[f64; 27]>::try_from(&ev.power[..]) else { return false; };
+    let Ok(port_power) = <&[f64; 2]>::try_from(&ev.port_power[..]) else { return false; };
+    let Ok(acc) = <&mut [f64; 27]>::try_from(&mut acc[..]) else { return false; };
+    let Ok(port_acc) = <&mut [f64; 2]>::try_from(&mut port_acc[..]) else { return false; };
+    acc[0] += weight * power[0];
+    acc[2] += weight * power[2];
+    acc[3] += weight * power[3];
+    acc[4] += weight * power[4];
+    acc[10] += weight * power[10];
+    acc[11] += weight * power[11];
+    acc[12] += weight * power[12];
+    acc[13] += weight * power[13];
+    acc[14] += weight * power[14];
+    acc[23] += weight * power[23];
+    acc[24] += weight * power[24];
+    acc[25] += weight * power[25];
+    acc[26] += weight * power[26];
+    port_acc[0] += weight * port_power[0];
+    port_acc[1] += weight * port_power[1];
     true
 }

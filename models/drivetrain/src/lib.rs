@@ -12,6 +12,7 @@
 
 pub mod coupling;
 pub mod elements;
+#[cfg(not(feature = "interpreted"))]
 #[rustfmt::skip]
 mod kernel;
 pub mod model;

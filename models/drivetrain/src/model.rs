@@ -266,6 +266,7 @@ impl EnergyModel for Drivetrain {
     }
 
     /// The full drivetrain's compiled kernel.
+    #[cfg(not(feature = "interpreted"))]
     fn kernels(&self) -> &'static [&'static energy::kernel::Kernel] {
         static KERNELS: [&energy::kernel::Kernel; 1] = [&crate::kernel::FULL];
         &KERNELS

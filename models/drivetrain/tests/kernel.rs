@@ -44,7 +44,9 @@ fn the_compiled_kernel_is_current_and_chosen() {
     s.initialize(0.0).unwrap();
     let layout = &layer(&s).layout;
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/src/kernel.rs");
-    energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap();
+    if energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap() {
+        return; // written (by `cargo xtask kernels`, built without the old one)
+    }
     assert_eq!(
         layout.kernel.get().map(|k| k.name),
         Some("FULL"),

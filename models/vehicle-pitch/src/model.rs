@@ -237,6 +237,7 @@ impl VehiclePitch {
 
 impl EnergyModel for VehiclePitch {
     /// The full unit's compiled kernel.
+    #[cfg(not(feature = "interpreted"))]
     fn kernels(&self) -> &'static [&'static energy::kernel::Kernel] {
         static KERNELS: [&energy::kernel::Kernel; 1] = [&crate::kernel::FULL];
         &KERNELS

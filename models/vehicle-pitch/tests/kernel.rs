@@ -49,7 +49,9 @@ fn the_compiled_kernel_is_current_and_chosen() {
     let s = full(true);
     let layout = &s.u.sim().unwrap().layout;
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/src/kernel.rs");
-    energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap();
+    if energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap() {
+        return; // written (by `cargo xtask kernels`, built without the old one)
+    }
     assert_eq!(layout.kernel.get().map(|k| k.name), Some("FULL"));
 }
 
