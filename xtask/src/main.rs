@@ -190,6 +190,36 @@ fn test(extra: &[String]) -> Result<()> {
 /// Rewrites `tests/golden/class6-truck.json` from today's model (after a deliberate
 /// physics change): the truck tests run with `PROPER_REGENERATE_GOLDEN=1` and write the
 /// file instead of comparing; then the plain test run must pass against it.
+/// The model crates with compiled kernels (`energy::kernel`).
+const KERNEL_CRATES: [&str; 2] = ["drivetrain", "vehicle-pitch"];
+
+/// Writes each model crate's `src/kernel.rs` for today's layout (built with the
+/// `interpreted` feature, so a stale kernel need not compile), then checks that the
+/// crates built with them choose them and agree with the interpreter bit for bit.
+fn kernels() -> Result<()> {
+    let root = workspace_root();
+    for krate in KERNEL_CRATES {
+        run(cargo()
+            .current_dir(&root)
+            .args(["test", "--quiet", "-p", krate, "--features", "interpreted"])
+            .args(["--test", "kernel", "--", "the_compiled_kernel_is_current"])
+            .env("PROPER_WRITE_KERNELS", "1"))?;
+    }
+    for krate in KERNEL_CRATES {
+        run(cargo()
+            .current_dir(&root)
+            .args(["test", "--quiet", "-p", krate, "--test", "kernel"]))?;
+        println!(
+            "{}",
+            root.join("models")
+                .join(krate)
+                .join("src/kernel.rs")
+                .display()
+        );
+    }
+    Ok(())
+}
+
 fn golden() -> Result<()> {
     let root = workspace_root();
     fmus()?;
@@ -378,6 +408,7 @@ const USAGE: &str = "usage:
   cargo xtask bench    truck real-time factor and activity-bookkeeping cost, measured side by side
   cargo xtask bench-layer   per-step cost of the Drivetrain and VehiclePitch on the energy layer vs the hand-written units, side by side
   cargo xtask bench-master  ns per FMU-step on chains of 1, 4, 16 C FMUs: proper run, a bare C loop and fmpy side by side
+  cargo xtask kernels  rewrite the compiled kernels (models/{drivetrain,vehicle-pitch}/src/kernel.rs) after a structure change, and check them
   cargo xtask golden   rewrite tests/golden/class6-truck.json (the truck's headline numbers) after a deliberate physics change
   cargo xtask fmus     build and package every model into target/fmus/
   cargo xtask venv     create target/venv with the pinned Python test tools (fmpy, pythonfmu)
@@ -414,6 +445,7 @@ fn main() -> Result<()> {
             bench_layer::bench_layer(&root, &target, &proper, &target.join("fmus"))
         }
         Some("golden") => golden(),
+        Some("kernels") => kernels(),
         _ => {
             eprintln!("{USAGE}");
             std::process::exit(2);
