@@ -175,6 +175,9 @@ pub struct VehiclePitch {
     pub brake_state: [Option<usize>; 2],
     /// Brake stiction state per axle.
     pub stick: [Stick; 2],
+    /// The tyres' last Magic Formula evaluations (a cache; not saved).
+    #[serde(skip)]
+    pub tyres: tyre::Memo,
 }
 
 /// The stiction state of one axle's brake, decided between internal steps.
@@ -200,6 +203,7 @@ impl Default for VehiclePitch {
             check_stability: true,
             brake_state: [None, None],
             stick: [Stick::default(); 2],
+            tyres: tyre::Memo::default(),
         }
     }
 }
@@ -217,6 +221,7 @@ impl VehiclePitch {
             return Err(format!("v_start must be finite, got {}", self.v_start));
         }
         self.der = Derived::new(&self.par);
+        self.tyres.clear();
         Ok(())
     }
 
@@ -397,7 +402,9 @@ impl EnergyModel for VehiclePitch {
                 let v_axle = v + der.d[i] * e.velocity(TH);
                 let kappa = e.own(k);
                 let relax = e.flow(tire(i, TIRE_B_SLIP), 0) - v_axle.abs() * kappa;
-                let f1 = tyre::longitudinal_force(&par.pacejka, kappa, fz / n);
+                let (f1, _) = self
+                    .tyres
+                    .force_and_stiffness(i, &par.pacejka, kappa, fz / n);
                 e.set(tire(i, TIRE_B_SLIP), 0, n * f1 + n * par.c_slip * relax);
             }
         }
@@ -442,7 +449,9 @@ impl EnergyModel for VehiclePitch {
             let v_axle = v + der.d[i] * e.velocity(TH);
             let kappa = e.own(k);
             let relax = e.flow(tire(i, TIRE_B_SLIP), 0) - v_axle.abs() * kappa;
-            let (f1, stiffness) = tyre::force_and_stiffness(&par.pacejka, kappa, fz / n);
+            let (f1, stiffness) = self
+                .tyres
+                .force_and_stiffness(i, &par.pacejka, kappa, fz / n);
             let secant = if kappa.abs() < 1e-9 || stiffness <= 0.0 {
                 1.0
             } else {

@@ -1,6 +1,44 @@
 //! Pure-longitudinal Magic Formula of one tyre (PAC2002 form, parameters.md §8).
 
+use std::cell::Cell;
+
 use crate::params::Pacejka;
+
+/// The last [`force_and_stiffness`] of each tyre with its arguments' bits: the slip law
+/// and the slip relaxation read the same (κ, F_z) in one evaluation, and the Magic
+/// Formula is the unit's costliest law. A cache, not state: it compares equal to any
+/// other, is not saved, and gives exactly what a new evaluation would (one parameter
+/// set per unit: cleared when the parameters are prepared).
+#[derive(Debug, Clone, Default)]
+pub struct Memo(Cell<[(u64, u64, f64, f64); 2]>);
+
+impl PartialEq for Memo {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Memo {
+    /// [`force_and_stiffness`] of tyre `i` (0 front, 1 rear).
+    #[inline]
+    pub fn force_and_stiffness(&self, i: usize, p: &Pacejka, kappa: f64, fz: f64) -> (f64, f64) {
+        let mut last = self.0.get();
+        let key = (kappa.to_bits(), fz.to_bits());
+        if (last[i].0, last[i].1) == key {
+            return (last[i].2, last[i].3);
+        }
+        let (f, k) = force_and_stiffness(p, kappa, fz);
+        last[i] = (key.0, key.1, f, k);
+        self.0.set(last);
+        (f, k)
+    }
+
+    /// Forgets every evaluation (the parameters changed).
+    pub fn clear(&self) {
+        // (0, 0) is κ = 0 at no load, whose answer (0, 0) is the stored one.
+        self.0.set([(0, 0, 0.0, 0.0); 2]);
+    }
+}
 
 /// Longitudinal force (N, positive = traction) of one tyre at longitudinal slip
 /// `kappa` (-) and normal load `fz` (N). Zero for `fz <= 0`; finite for any finite
