@@ -193,7 +193,7 @@ fn test(extra: &[String]) -> Result<()> {
 /// The model crates with compiled kernels (`energy::kernel`).
 const KERNEL_CRATES: [&str; 2] = ["drivetrain", "vehicle-pitch"];
 
-/// Writes each model crate's `src/kernel.rs` for today's layout (built with the
+/// Writes each model crate's `src/kernels/*.rs` for today's layouts (built with the
 /// `interpreted` feature, so a stale kernel need not compile), then checks that the
 /// crates built with them choose them and agree with the interpreter bit for bit.
 fn kernels() -> Result<()> {
@@ -202,7 +202,12 @@ fn kernels() -> Result<()> {
         run(cargo()
             .current_dir(&root)
             .args(["test", "--quiet", "-p", krate, "--features", "interpreted"])
-            .args(["--test", "kernel", "--", "the_compiled_kernel_is_current"])
+            .args([
+                "--test",
+                "kernel",
+                "--",
+                "the_compiled_kernels_are_current_and_chosen",
+            ])
             .env("PROPER_WRITE_KERNELS", "1"))?;
     }
     for krate in KERNEL_CRATES {
@@ -408,7 +413,7 @@ const USAGE: &str = "usage:
   cargo xtask bench    truck real-time factor and activity-bookkeeping cost, measured side by side
   cargo xtask bench-layer   per-step cost of the Drivetrain and VehiclePitch on the energy layer vs the hand-written units, side by side
   cargo xtask bench-master  ns per FMU-step on chains of 1, 4, 16 C FMUs: proper run, a bare C loop and fmpy side by side
-  cargo xtask kernels  rewrite the compiled kernels (models/{drivetrain,vehicle-pitch}/src/kernel.rs) after a structure change, and check them
+  cargo xtask kernels  rewrite the compiled kernels (models/{drivetrain,vehicle-pitch}/src/kernels/) after a structure change, and check them
   cargo xtask golden   rewrite tests/golden/class6-truck.json (the truck's headline numbers) after a deliberate physics change
   cargo xtask fmus     build and package every model into target/fmus/
   cargo xtask venv     create target/venv with the pinned Python test tools (fmpy, pythonfmu)

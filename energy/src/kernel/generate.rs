@@ -332,8 +332,16 @@ impl Gen<'_> {
         bind(w, "q", "ev.q", "f64", ev.q.len(), false, "false");
         bind(w, "rhs", "ev.rhs", "f64", ev.rhs.len(), true, "false");
         bind(w, "vdot", "ev.vdot", "f64", ev.vdot.len(), true, "false");
+        let modulated = l.constraints_modulated;
+        // The right-hand side's source: Q, or Q − M c with c = P (−Ȧ v) (the inputs held).
+        let source = if modulated {
+            self.constraint_rates(w);
+            "resid"
+        } else {
+            "q"
+        };
         for i in 0..ev.rhs.len() {
-            let _ = writeln!(w, "    rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", "q"));
+            let _ = writeln!(w, "    rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", source));
         }
         if nd > 0 && sp.mdd_diagonal {
             for (a, &k) in l.massive.iter().enumerate() {
@@ -372,10 +380,77 @@ impl Gen<'_> {
                 let _ = writeln!(w, "    rhs[{k}] = g[{a}];");
             }
         }
+        for &k in &l.massless {
+            let _ = writeln!(w, "    rhs[{k}] = 0.0;");
+        }
         for i in 0..l.n {
-            let _ = writeln!(w, "    vdot[{i}] = {};", csr_row(&sp.n, i, "nval", "rhs"));
+            let row = csr_row(&sp.n, i, "nval", "rhs");
+            if modulated {
+                let _ = writeln!(w, "    vdot[{i}] = ({row}) + c[{i}];");
+            } else {
+                let _ = writeln!(w, "    vdot[{i}] = {row};");
+            }
         }
         let _ = writeln!(w, "    true\n}}");
+    }
+
+    /// `c = P (−Ȧ v)` and `resid = Q − M c` (the terms of modulated constraints), with the
+    /// interpreter's loops unrolled: every coordinate for every constraint whose `Ȧ v`
+    /// is not zero.
+    fn constraint_rates(&self, w: &mut String) {
+        let (l, ev) = (self.layout, self.ev);
+        let (n, m) = (l.n, l.pmat.cols);
+        bind(
+            w,
+            "rates",
+            "ev.rates",
+            "f64",
+            ev.rates.len(),
+            false,
+            "false",
+        );
+        bind(w, "v", "ev.v", "f64", ev.v.len(), false, "false");
+        bind(
+            w,
+            "pmat",
+            "layout.pmat.data",
+            "f64",
+            l.pmat.data.len(),
+            false,
+            "false",
+        );
+        bind(
+            w,
+            "mval",
+            "layout.sparse.mass.val",
+            "f64",
+            l.sparse.mass.val.len(),
+            false,
+            "false",
+        );
+        bind(w, "c", "ev.c", "f64", ev.c.len(), true, "false");
+        bind(w, "resid", "ev.resid", "f64", ev.resid.len(), true, "false");
+        for i in 0..n {
+            let _ = writeln!(w, "    c[{i}] = 0.0;");
+        }
+        for (q, con) in l.constraints.iter().enumerate() {
+            let mut e = String::from("0.0");
+            for k in l.row_start[con.row]..l.row_start[con.row + 1] {
+                let _ = write!(e, " + rates[{k}] * v[{}]", l.cols[k]);
+            }
+            let _ = writeln!(w, "    let adot_v = {e};\n    if adot_v != 0.0 {{");
+            for i in 0..n {
+                let _ = writeln!(w, "        c[{i}] -= pmat[{}] * adot_v;", i * m + q);
+            }
+            let _ = writeln!(w, "    }}");
+        }
+        for i in 0..n {
+            let _ = writeln!(
+                w,
+                "    resid[{i}] = q[{i}] - ({});",
+                csr_row(&l.sparse.mass, i, "mval", "c")
+            );
+        }
     }
 
     fn constraint_forces(&self, w: &mut String) {

@@ -10,10 +10,11 @@
 //! interpreted. Both do the same floating-point operations in the same order, so the
 //! results are identical bit for bit (the models' tests compare them).
 //!
-//! Supported: layouts without massless coordinates, triads, modulated constraints or
-//! modulated inertia rows ([`pattern`] says why it refuses). Modulated element rows are
-//! fine: the coefficients are read from the layout at run time, as every value is; only
-//! the pattern (which index goes where) is compiled.
+//! Supported: layouts without triads or modulated inertia rows ([`pattern`] says why it
+//! refuses). Massless coordinates keep their interpreted Newton solve, which calls the
+//! compiled flows and forces. Modulated rows and constraints are fine: every value
+//! (coefficients, projections, masses) is read from the layout at run time; only the
+//! pattern (which index goes where) is compiled.
 
 mod generate;
 
@@ -108,12 +109,8 @@ impl KernelSlot {
 
 /// Why a layout has no kernel pattern, if it has none.
 fn unsupported(layout: &Layout) -> Option<&'static str> {
-    if !layout.massless.is_empty() {
-        Some("it has massless coordinates")
-    } else if !layout.triads.is_empty() {
+    if !layout.triads.is_empty() {
         Some("it has triads")
-    } else if layout.constraints_modulated {
-        Some("its constraints are modulated")
     } else if layout.mass_modulated {
         Some("its inertia rows are modulated")
     } else {
@@ -146,6 +143,9 @@ pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
             ev.delta.len(),
             layout.mdd.data.len(),
             usize::from(sp.mdd_diagonal),
+            usize::from(layout.constraints_modulated),
+            layout.pmat.rows,
+            layout.pmat.cols,
         ]
         .into_iter(),
     );
@@ -172,6 +172,8 @@ pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
     p.section(plan.effort_ports.iter().flat_map(|&(q, r)| [q, r]));
     p.section(plan.flow_ports.iter().flat_map(|&(q, c)| [q, c]));
     p.section(plan.dissipators.iter().copied());
+    p.section(layout.massless.iter().copied());
+    p.section(layout.constraints.iter().map(|c| c.row));
     p.section(plan.inertias.iter().flat_map(|&(i, r, _)| [i, r]));
     Ok(p.0)
 }

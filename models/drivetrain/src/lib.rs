@@ -12,9 +12,7 @@
 
 pub mod coupling;
 pub mod elements;
-#[cfg(not(feature = "interpreted"))]
-#[rustfmt::skip]
-mod kernel;
+pub mod kernels;
 pub mod model;
 pub mod params;
 pub mod shift;

@@ -265,11 +265,9 @@ impl EnergyModel for Drivetrain {
         Ok(s)
     }
 
-    /// The full drivetrain's compiled kernel.
-    #[cfg(not(feature = "interpreted"))]
+    /// The compiled kernels of [`crate::kernels`].
     fn kernels(&self) -> &'static [&'static energy::kernel::Kernel] {
-        static KERNELS: [&energy::kernel::Kernel; 1] = [&crate::kernel::FULL];
-        &KERNELS
+        &crate::kernels::KERNELS
     }
 
     /// The gear ratio moves only during a blend (and once more when it ends).

@@ -1,18 +1,24 @@
-//! The compiled kernel (`src/kernel.rs`, written by `cargo xtask kernels`): it is the one
-//! the generator writes for today's full layout, the full drivetrain runs it, and it gives
-//! the interpreter's results bit for bit through a launch with shifts (modulated rows).
+//! The compiled kernels (`src/kernels/`, written by `cargo xtask kernels`): each is the
+//! one the generator writes for its removal set's layout today, a unit with that set runs
+//! it, and it gives the interpreter's results bit for bit through a launch with shifts
+//! (modulated rows; in the reduced set, rigid links and massless nodes too).
 
 mod common;
 use common::*;
 use drivetrain::Fmu;
+use drivetrain::kernels;
 use drivetrain::params::RPM;
-use energy::Integrator;
 use energy::kernel::KernelSlot;
+use energy::{Integrator, RemovalSet};
 
-const ORIGIN: &str = "The drivetrain with nothing removed (its default parameters).";
+fn unit(removed: RemovalSet) -> Fmu {
+    let mut s = sim(&[], Integrator::Rk4, drivetrain::DEFAULT_INTERNAL_STEP);
+    s.removed = removed;
+    s
+}
 
-fn launch(kernel: bool) -> Vec<[u64; 4]> {
-    let mut s: Fmu = sim(&[], Integrator::Rk4, drivetrain::DEFAULT_INTERNAL_STEP);
+fn launch(removed: RemovalSet, kernel: bool) -> Vec<[u64; 4]> {
+    let mut s = unit(removed);
     s.model.inputs.engine_speed = 2600.0 * RPM;
     s.model.inputs.throttle = 1.0;
     s.initialize(0.0).unwrap();
@@ -39,34 +45,34 @@ fn launch(kernel: bool) -> Vec<[u64; 4]> {
 }
 
 #[test]
-fn the_compiled_kernel_is_current_and_chosen() {
-    let mut s = sim(&[], Integrator::Rk4, drivetrain::DEFAULT_INTERNAL_STEP);
-    s.initialize(0.0).unwrap();
-    let layout = &layer(&s).layout;
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/src/kernel.rs");
-    if energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap() {
-        return; // written (by `cargo xtask kernels`, built without the old one)
+fn the_compiled_kernels_are_current_and_chosen() {
+    for (name, removed, file, origin) in kernels::sets() {
+        let mut s = unit(removed);
+        s.initialize(0.0).unwrap();
+        let layout = &layer(&s).layout;
+        let path = format!("{}/src/kernels/{file}", env!("CARGO_MANIFEST_DIR"));
+        if energy::kernel::check_current(layout, name, origin, &path).unwrap() {
+            continue; // written (by `cargo xtask kernels`, built without the old ones)
+        }
+        assert_eq!(layout.kernel.get().map(|k| k.name), Some(name), "{name}");
     }
-    assert_eq!(
-        layout.kernel.get().map(|k| k.name),
-        Some("FULL"),
-        "the full drivetrain runs its kernel"
-    );
-    // A removal set has another pattern: interpreted.
-    let mut r = sim(&[drivetrain::elements::idx::T_C1], Integrator::Rk4, 5e-4);
+    // Another removal set has another pattern: interpreted.
+    let mut r = unit(RemovalSet::of(&[drivetrain::elements::idx::T_C1]));
     r.initialize(0.0).unwrap();
     assert!(layer(&r).layout.kernel.get().is_none());
 }
 
 #[test]
-fn kernel_and_interpreter_agree_bit_for_bit_through_shifts() {
-    let compiled = launch(true);
-    let interpreted = launch(false);
-    assert_eq!(compiled.len(), interpreted.len());
-    if let Some(k) = (0..compiled.len()).find(|&k| compiled[k] != interpreted[k]) {
-        panic!(
-            "step {k}: kernel {:?} vs interpreter {:?} (pump torque, drive torque, activity, residual bits)",
-            compiled[k], interpreted[k]
-        );
+fn kernels_and_interpreter_agree_bit_for_bit_through_shifts() {
+    for (name, removed, _, _) in kernels::sets() {
+        let compiled = launch(removed, true);
+        let interpreted = launch(removed, false);
+        assert_eq!(compiled.len(), interpreted.len());
+        if let Some(k) = (0..compiled.len()).find(|&k| compiled[k] != interpreted[k]) {
+            panic!(
+                "{name}, step {k}: kernel {:?} vs interpreter {:?} (pump torque, drive torque, activity, residual bits)",
+                compiled[k], interpreted[k]
+            );
+        }
     }
 }

@@ -10,9 +10,7 @@
 #![forbid(unsafe_code)]
 
 pub mod elements;
-#[cfg(not(feature = "interpreted"))]
-#[rustfmt::skip]
-mod kernel;
+pub mod kernels;
 pub mod model;
 pub mod params;
 pub mod tyre;

@@ -241,11 +241,9 @@ impl VehiclePitch {
 }
 
 impl EnergyModel for VehiclePitch {
-    /// The full unit's compiled kernel.
-    #[cfg(not(feature = "interpreted"))]
+    /// The compiled kernels of [`crate::kernels`].
     fn kernels(&self) -> &'static [&'static energy::kernel::Kernel] {
-        static KERNELS: [&energy::kernel::Kernel; 1] = [&crate::kernel::FULL];
-        &KERNELS
+        &crate::kernels::KERNELS
     }
 
     fn structure(&self, removed: &RemovalSet) -> Result<Structure, String> {

@@ -1,22 +1,22 @@
-//! The compiled kernel (`src/kernel.rs`, written by `cargo xtask kernels`): it is the one
-//! the generator writes for today's full layout, the full unit runs it, and it gives the
-//! interpreter's results bit for bit through acceleration, coasting and braking to a hold
-//! (brake stiction's decisions included).
+//! The compiled kernels (`src/kernels/`, written by `cargo xtask kernels`): each is the
+//! one the generator writes for its removal set's layout today, a unit with that set runs
+//! it, and it gives the interpreter's results bit for bit through acceleration, coasting
+//! and braking to a hold (brake stiction's decisions included; in the reduced set,
+//! massless axles and normal loads as constraint forces too).
 
 mod support;
 
 use energy::kernel::KernelSlot;
 use energy::{Integrator, RemovalSet};
 use support::*;
+use vehicle_pitch::kernels;
 use vehicle_pitch::model::Inputs;
 use vehicle_pitch::params::Params;
 
-const ORIGIN: &str = "VehiclePitch with nothing removed (its default parameters).";
-
-fn full(kernel: bool) -> Sim {
+fn unit(removed: RemovalSet, kernel: bool) -> Sim {
     let mut s = Sim::new(
         Params::default(),
-        RemovalSet::NONE,
+        removed,
         Integrator::Rk4,
         1e-3,
         0.0,
@@ -45,33 +45,41 @@ fn inputs(t: f64) -> Inputs {
 }
 
 #[test]
-fn the_compiled_kernel_is_current_and_chosen() {
-    let s = full(true);
-    let layout = &s.u.sim().unwrap().layout;
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/src/kernel.rs");
-    if energy::kernel::check_current(layout, "FULL", ORIGIN, path).unwrap() {
-        return; // written (by `cargo xtask kernels`, built without the old one)
+fn the_compiled_kernels_are_current_and_chosen() {
+    for (name, removed, file, origin) in kernels::sets() {
+        let s = unit(removed, true);
+        let layout = &s.u.sim().unwrap().layout;
+        let path = format!("{}/src/kernels/{file}", env!("CARGO_MANIFEST_DIR"));
+        if energy::kernel::check_current(layout, name, origin, &path).unwrap() {
+            continue; // written (by `cargo xtask kernels`, built without the old ones)
+        }
+        assert_eq!(layout.kernel.get().map(|k| k.name), Some(name), "{name}");
     }
-    assert_eq!(layout.kernel.get().map(|k| k.name), Some("FULL"));
 }
 
 #[test]
-fn kernel_and_interpreter_agree_bit_for_bit() {
-    let (mut a, mut b) = (full(true), full(false));
-    for k in 0..20_000 {
-        let u = inputs(k as f64 * 1e-3);
-        a.step(1e-3, &u).unwrap();
-        b.step(1e-3, &u).unwrap();
-        let bits = |s: &Sim| {
-            let l = s.u.sim().unwrap();
-            (
-                s.out.p.map(f64::to_bits),
-                s.out.normal_load.map(f64::to_bits),
-                l.total_activity().to_bits(),
-                l.balance.residual().to_bits(),
-            )
-        };
-        assert_eq!(bits(&a), bits(&b), "step {k}: kernel vs interpreter");
+fn kernels_and_interpreter_agree_bit_for_bit() {
+    for (name, removed, _, _) in kernels::sets() {
+        let (mut a, mut b) = (unit(removed, true), unit(removed, false));
+        for k in 0..20_000 {
+            let u = inputs(k as f64 * 1e-3);
+            a.step(1e-3, &u).unwrap();
+            b.step(1e-3, &u).unwrap();
+            let bits = |s: &Sim| {
+                let l = s.u.sim().unwrap();
+                (
+                    s.out.p.map(f64::to_bits),
+                    s.out.normal_load.map(f64::to_bits),
+                    l.total_activity().to_bits(),
+                    l.balance.residual().to_bits(),
+                )
+            };
+            assert_eq!(
+                bits(&a),
+                bits(&b),
+                "{name}, step {k}: kernel vs interpreter"
+            );
+        }
+        assert!(a.out.p[V].abs() < 0.05, "{name}: it ends held by the brake");
     }
-    assert!(a.out.p[V].abs() < 0.05, "it ends held by the brake");
 }
