@@ -413,6 +413,41 @@ fn mora_at_99_22_percent_reduces_the_truck_and_reports_differences_from_the_pape
     }
 }
 
+/// The regenerated reduced Drivetrain and VehiclePitch run compiled kernels only if the
+/// reduction removes exactly the sets their crates compiled (`kernels::TRUCK_REDUCED_KEPT`);
+/// otherwise they would silently run interpreted, slower.
+#[test]
+fn the_truck_reduction_removes_the_compiled_sets() {
+    let (report, _) = reduction();
+    let kept_of = |unit: &str| -> Vec<String> {
+        let mut kept: Vec<String> = report
+            .ranking
+            .elements
+            .iter()
+            .filter(|e| e.element.starts_with(&format!("{unit}\\")))
+            .filter(|e| !report.removed.contains(&e.element))
+            .map(|e| e.element.clone())
+            .collect();
+        kept.sort();
+        kept
+    };
+    let sorted = |list: &[&str]| {
+        let mut v: Vec<String> = list.iter().map(|s| s.to_string()).collect();
+        v.sort();
+        v
+    };
+    assert_eq!(
+        kept_of("Drivetrain"),
+        sorted(&drivetrain::kernels::TRUCK_REDUCED_KEPT),
+        "the reduction keeps another drivetrain set: update TRUCK_REDUCED_KEPT and run `cargo xtask kernels`"
+    );
+    assert_eq!(
+        kept_of("VehiclePitch"),
+        sorted(&vehicle_pitch::kernels::TRUCK_REDUCED_KEPT),
+        "the reduction keeps another VehiclePitch set: update TRUCK_REDUCED_KEPT and run `cargo xtask kernels`"
+    );
+}
+
 /// The tolerances of the golden comparison: tight (the model is deterministic; a
 /// difference means the physics or the numerics changed), each a little above what
 /// rounding differences of libm or the compiler could produce.
