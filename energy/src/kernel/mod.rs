@@ -15,6 +15,13 @@
 //! compiled flows and forces. Modulated rows and constraints are fine: every value
 //! (coefficients, projections, masses) is read from the layout at run time; only the
 //! pattern (which index goes where) is compiled.
+//!
+//! Renewing them: after a model's structure changed, `cargo xtask kernels` (a stale
+//! kernel is only not chosen: the unit runs interpreted, and the crate's `tests/kernel.rs`
+//! fails until it is renewed). After a change of [`Kernel`] itself the generated files
+//! do not compile, and neither does `xtask`, which links the models: then
+//! `PROPER_WRITE_KERNELS=1 cargo test -p <crate> --features interpreted --test kernel`
+//! writes them.
 
 mod generate;
 
@@ -85,13 +92,10 @@ impl KernelSlot {
 
     /// Chooses among `kernels` the one with `layout`'s pattern (none if no pattern fits).
     pub fn choose(layout: &Layout, kernels: &'static [&'static Kernel]) -> KernelSlot {
-        let kernel = if kernels.is_empty() {
-            None
-        } else {
-            pattern(layout)
-                .ok()
-                .and_then(|p| kernels.iter().copied().find(|k| k.pattern == p.as_slice()))
-        };
+        let kernel = kernels
+            .iter()
+            .copied()
+            .find(|k| has_pattern(layout, k.pattern));
         KernelSlot {
             kernel,
             chosen: true,
@@ -119,28 +123,80 @@ fn unsupported(layout: &Layout) -> Option<&'static str> {
 }
 
 /// Everything a kernel compiles in: buffer lengths, flags and every index list the
-/// evaluation's index-heavy parts read, each as a tagged, length-prefixed section.
+/// evaluation's index-heavy parts read, each section followed by its length (so two
+/// layouts give the same sequence only if every list is the same).
 pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
     if let Some(why) = unsupported(layout) {
         return Err(format!("no kernel for this layout: {why}"));
     }
-    let ev = Evaluator::new(layout);
-    let mut p = Pattern(Vec::new());
+    let mut p = Vec::new();
+    write_pattern(layout, &mut p);
+    Ok(p)
+}
+
+/// Whether `layout`'s pattern is `want`, without building it (what choosing a kernel
+/// does; it allocates nothing, also when a restored state chooses again in a step).
+fn has_pattern(layout: &Layout, want: &[u32]) -> bool {
+    if unsupported(layout).is_some() {
+        return false;
+    }
+    let mut c = Compare {
+        want,
+        at: 0,
+        same: true,
+    };
+    write_pattern(layout, &mut c);
+    c.same && c.at == want.len()
+}
+
+trait Sink {
+    fn push(&mut self, x: u32);
+
+    fn section(&mut self, items: impl Iterator<Item = usize>) {
+        let mut n = 0usize;
+        for i in items {
+            // Indices of units are far below u32::MAX; a larger one cannot be compiled in.
+            self.push(u32::try_from(i).unwrap_or(u32::MAX));
+            n += 1;
+        }
+        self.push(u32::try_from(n).unwrap_or(u32::MAX));
+    }
+}
+
+impl Sink for Vec<u32> {
+    fn push(&mut self, x: u32) {
+        Vec::push(self, x);
+    }
+}
+
+struct Compare<'a> {
+    want: &'a [u32],
+    at: usize,
+    same: bool,
+}
+
+impl Sink for Compare<'_> {
+    fn push(&mut self, x: u32) {
+        self.same &= self.want.get(self.at) == Some(&x);
+        self.at += 1;
+    }
+}
+
+fn write_pattern(layout: &Layout, p: &mut impl Sink) {
     let sp = &layout.sparse;
     let plan = &layout.plan;
     p.section(
         [
             layout.n,
-            ev.w.len(),
-            ev.flows.len(),
+            layout.independent.len(),
+            layout.row_start.len().saturating_sub(1),
             layout.coefs.len(),
-            ev.power.len(),
-            ev.inputs.len(),
+            layout.kinds.len(),
+            layout.port_row.len(),
             layout.massive.len(),
             layout.compliance_states.len(),
-            ev.lambda.len(),
-            ev.dx.len(),
-            ev.delta.len(),
+            layout.constraints.len(),
+            layout.n_states(),
             layout.mdd.data.len(),
             usize::from(sp.mdd_diagonal),
             usize::from(layout.constraints_modulated),
@@ -175,25 +231,11 @@ pub fn pattern(layout: &Layout) -> Result<Vec<u32>, String> {
     p.section(layout.massless.iter().copied());
     p.section(layout.constraints.iter().map(|c| c.row));
     p.section(plan.inertias.iter().flat_map(|&(i, r, _)| [i, r]));
-    Ok(p.0)
 }
 
 fn triples(t: &[(u32, u32, u32)]) -> impl Iterator<Item = usize> + '_ {
     t.iter()
         .flat_map(|&(a, b, c)| [a as usize, b as usize, c as usize])
-}
-
-struct Pattern(Vec<u32>);
-
-impl Pattern {
-    fn section(&mut self, items: impl Iterator<Item = usize>) {
-        let at = self.0.len();
-        self.0.push(0);
-        // Indices of units are far below u32::MAX; a larger one cannot be compiled in.
-        self.0
-            .extend(items.map(|i| u32::try_from(i).unwrap_or(u32::MAX)));
-        self.0[at] = u32::try_from(self.0.len() - at - 1).unwrap_or(u32::MAX);
-    }
 }
 
 /// Environment variable that makes [`check_current`] write the kernel file instead of
