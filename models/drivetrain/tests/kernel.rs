@@ -63,6 +63,28 @@ fn the_compiled_kernels_are_current_and_chosen() {
 }
 
 #[test]
+fn a_restored_state_chooses_its_kernel_again_and_continues_identically() {
+    let mut s = unit(RemovalSet::NONE);
+    s.model.inputs.engine_speed = 1500.0 * RPM;
+    s.initialize(0.0).unwrap();
+    s.advance(COMM_STEP).unwrap();
+    // FMU state serialization uses postcard; the kernel (a function) is not saved.
+    let mut restored: Fmu = postcard::from_bytes(&postcard::to_allocvec(&s).unwrap()).unwrap();
+    assert!(!layer(&restored).layout.kernel.chosen());
+    s.advance(COMM_STEP).unwrap();
+    restored.advance(COMM_STEP).unwrap();
+    assert_eq!(
+        layer(&restored).layout.kernel.get().map(|k| k.name),
+        Some("FULL")
+    );
+    assert_eq!(
+        out(&s).pump_torque.to_bits(),
+        out(&restored).pump_torque.to_bits()
+    );
+    assert_eq!(s, restored);
+}
+
+#[test]
 fn kernels_and_interpreter_agree_bit_for_bit_through_shifts() {
     for (name, removed, _, _) in kernels::sets() {
         let compiled = launch(removed, true);
