@@ -229,6 +229,14 @@ impl RemovalSet {
         }
         r
     }
+    /// Every element of `elements` removed except those named in `kept`.
+    pub fn keeping(elements: &[ElementSpec], kept: &[&str]) -> Self {
+        let mut r = Self::NONE;
+        for (i, e) in elements.iter().enumerate() {
+            r.set(i, !kept.contains(&e.name));
+        }
+        r
+    }
     /// Number of removed elements.
     pub fn len(self) -> usize {
         self.0.iter().map(|w| w.count_ones() as usize).sum()

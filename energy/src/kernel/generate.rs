@@ -9,6 +9,19 @@ use crate::dense::Csr;
 use crate::layout::Layout;
 use crate::solve::Evaluator;
 
+/// The generated functions, in the order of the `Kernel` fields.
+const FUNCTIONS: [&str; 9] = [
+    "scatter",
+    "flows",
+    "gather",
+    "accelerations",
+    "constraint_forces",
+    "derivatives",
+    "powers",
+    "inertia_powers",
+    "stage_sums",
+];
+
 /// The source of a module holding `pub static <name>: Kernel` for `layout`'s pattern;
 /// `origin` says what it was generated from (a line of its header). Fails when the
 /// layout has no kernel pattern (the reason is in the message).
@@ -26,11 +39,10 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
          //! The layer runs it when a unit's layout has this pattern and interprets every other.\n\n\
          #![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut)]\n\n\
          use energy::kernel::Kernel;\n\
-         use energy::{{Evaluator, Layout}};\n"
+         use energy::{{Evaluator, Layout}};\n\n\
+         /// The kernel of the layout above.\n\
+         pub static {name}: Kernel = Kernel {{\n    name: {name:?},"
     );
-    let _ = writeln!(w, "/// The kernel of the layout above.");
-    let _ = writeln!(w, "pub static {name}: Kernel = Kernel {{");
-    let _ = writeln!(w, "    name: {name:?},");
     let _ = write!(w, "    pattern: &[");
     for (i, p) in pattern.iter().enumerate() {
         if i % 16 == 0 {
@@ -39,17 +51,7 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
         let _ = write!(w, " {p},");
     }
     let _ = writeln!(w, "\n    ],");
-    for f in [
-        "scatter",
-        "flows",
-        "gather",
-        "accelerations",
-        "constraint_forces",
-        "derivatives",
-        "powers",
-        "inertia_powers",
-        "stage_sums",
-    ] {
+    for f in FUNCTIONS {
         let _ = writeln!(w, "    {f},");
     }
     let _ = writeln!(w, "}};");
@@ -65,18 +67,53 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     Ok(s)
 }
 
-struct Gen<'a> {
-    layout: &'a Layout,
-    ev: &'a Evaluator,
+/// A statement of the function `b` writes (arguments as for `format!`).
+macro_rules! st {
+    ($b:expr, $($fmt:tt)*) => {
+        $b.line(&format!($($fmt)*))
+    };
 }
 
-/// `let name: &[T; len] = expr` (or `&mut`), returning `fail` when the length differs.
-fn bind(w: &mut String, name: &str, expr: &str, ty: &str, len: usize, mutable: bool, fail: &str) {
-    let m = if mutable { "mut " } else { "" };
-    let _ = writeln!(
-        w,
-        "    let Ok({name}) = <&{m}[{ty}; {len}]>::try_from(&{m}{expr}[..]) else {{ return {fail}; }};"
-    );
+/// The text of one generated function: its signature, its arrays (each binding returns
+/// the function's failure value when a buffer has another length), its statements.
+struct Body<'a> {
+    w: &'a mut String,
+    fail: &'static str,
+}
+
+impl Body<'_> {
+    fn bind(&mut self, name: &str, expr: &str, ty: &str, len: usize, m: &str) -> &mut Self {
+        let fail = self.fail;
+        let _ = writeln!(
+            self.w,
+            "    let Ok({name}) = <&{m}[{ty}; {len}]>::try_from(&{m}{expr}[..]) else {{ return {fail}; }};"
+        );
+        self
+    }
+
+    /// `name: &[f64; len]` bound to `expr`.
+    fn f64s(&mut self, name: &str, expr: &str, len: usize) -> &mut Self {
+        self.bind(name, expr, "f64", len, "")
+    }
+
+    /// `name: &mut [f64; len]` bound to `expr`.
+    fn f64s_mut(&mut self, name: &str, expr: &str, len: usize) -> &mut Self {
+        self.bind(name, expr, "f64", len, "mut ")
+    }
+
+    /// `name: &[ty; len]` bound to `expr` (the plan's tuples).
+    fn tuples(&mut self, name: &str, expr: &str, ty: &str, len: usize) -> &mut Self {
+        self.bind(name, expr, ty, len, "")
+    }
+
+    fn line(&mut self, statement: &str) {
+        let _ = writeln!(self.w, "    {statement}");
+    }
+
+    /// Ends the function with `last` as its value.
+    fn close(self, last: &str) {
+        let _ = writeln!(self.w, "    {last}\n}}");
+    }
 }
 
 /// `0.0 + coefs[k]·x[cols[k]] + …` over kinematics row `r` (what `Layout::row_dot` sums).
@@ -97,133 +134,82 @@ fn csr_row(csr: &Csr, i: usize, val: &str, x: &str) -> String {
     e
 }
 
+struct Gen<'a> {
+    layout: &'a Layout,
+    ev: &'a Evaluator,
+}
+
 impl Gen<'_> {
-    fn header(&self, w: &mut String, f: &str, extra: &str, ret: &str) {
+    /// Opens `fn f(layout, ev{extra}) -> ret`, failing with `fail`.
+    fn open<'w>(
+        w: &'w mut String,
+        f: &str,
+        extra: &str,
+        ret: &str,
+        fail: &'static str,
+    ) -> Body<'w> {
         let _ = writeln!(
             w,
             "\nfn {f}(layout: &Layout, ev: &mut Evaluator{extra}) -> {ret} {{"
         );
+        Body { w, fail }
     }
 
     fn scatter(&self, w: &mut String) {
-        let l = self.layout;
-        self.header(w, "scatter", ", x: &[f64]", "bool");
-        bind(w, "x", "x", "f64", self.ev.dx.len(), false, "false");
-        bind(w, "wv", "ev.w", "f64", self.ev.w.len(), true, "false");
-        bind(
-            w,
-            "delta",
-            "ev.delta",
-            "f64",
-            self.ev.delta.len(),
-            true,
-            "false",
-        );
+        let (l, ev) = (self.layout, self.ev);
+        let mut b = Self::open(w, "scatter", ", x: &[f64]", "bool", "false");
+        b.f64s("x", "x", ev.dx.len())
+            .f64s_mut("wv", "ev.w", ev.w.len())
+            .f64s_mut("delta", "ev.delta", ev.delta.len());
         let nd = l.massive.len();
         for (k, &j) in l.massive.iter().enumerate() {
-            let _ = writeln!(w, "    wv[{j}] = x[{k}];");
+            st!(b, "wv[{j}] = x[{k}];");
         }
         for (k, &e) in l.compliance_states.iter().enumerate() {
-            let _ = writeln!(w, "    delta[{e}] = x[{}];", nd + k);
+            st!(b, "delta[{e}] = x[{}];", nd + k);
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 
     fn flows(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
         let (sp, plan) = (&l.sparse, &l.plan);
-        self.header(w, "flows", "", "bool");
-        bind(
-            w,
-            "nval",
-            "layout.sparse.n.val",
-            "f64",
-            sp.n.val.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "pval",
-            "layout.sparse.p.val",
-            "f64",
-            sp.p.val.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "coefs",
-            "layout.coefs",
-            "f64",
-            l.coefs.len(),
-            false,
-            "false",
-        );
-        let ns = plan.springs.len();
-        bind(
-            w,
-            "springs",
-            "layout.plan.springs",
-            "(usize, usize, f64, f64)",
-            ns,
-            false,
-            "false",
-        );
-        let nda = plan.dampers.len();
-        bind(
-            w,
-            "dampers",
-            "layout.plan.dampers",
-            "(usize, f64)",
-            nda,
-            false,
-            "false",
-        );
-        bind(w, "wv", "ev.w", "f64", ev.w.len(), false, "false");
-        bind(w, "b", "ev.b", "f64", ev.b.len(), false, "false");
-        bind(
-            w,
-            "delta",
-            "ev.delta",
-            "f64",
-            ev.delta.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "scale",
-            "ev.row_scale",
-            "f64",
-            ev.row_scale.len(),
-            false,
-            "false",
-        );
-        bind(w, "v", "ev.v", "f64", ev.v.len(), true, "false");
-        bind(w, "flows", "ev.flows", "f64", ev.flows.len(), true, "false");
-        bind(
-            w,
-            "efforts",
-            "ev.efforts",
-            "f64",
-            ev.efforts.len(),
-            true,
-            "false",
-        );
+        let mut b = Self::open(w, "flows", "", "bool", "false");
+        b.f64s("nval", "layout.sparse.n.val", sp.n.val.len())
+            .f64s("pval", "layout.sparse.p.val", sp.p.val.len())
+            .f64s("coefs", "layout.coefs", l.coefs.len())
+            .tuples(
+                "springs",
+                "layout.plan.springs",
+                "(usize, usize, f64, f64)",
+                plan.springs.len(),
+            )
+            .tuples(
+                "dampers",
+                "layout.plan.dampers",
+                "(usize, f64)",
+                plan.dampers.len(),
+            )
+            .f64s("wv", "ev.w", ev.w.len())
+            .f64s("b", "ev.b", ev.b.len())
+            .f64s("delta", "ev.delta", ev.delta.len())
+            .f64s("scale", "ev.row_scale", ev.row_scale.len())
+            .f64s_mut("v", "ev.v", ev.v.len())
+            .f64s_mut("flows", "ev.flows", ev.flows.len())
+            .f64s_mut("efforts", "ev.efforts", ev.efforts.len());
         for i in 0..l.n {
-            let _ = writeln!(w, "    v[{i}] = {};", csr_row(&sp.n, i, "nval", "wv"));
+            st!(b, "v[{i}] = {};", csr_row(&sp.n, i, "nval", "wv"));
         }
         for &i in &plan.imposed_rows {
-            let _ = writeln!(w, "    v[{i}] += {};", csr_row(&sp.p, i, "pval", "b"));
+            st!(b, "v[{i}] += {};", csr_row(&sp.p, i, "pval", "b"));
         }
         for &[r, c, k] in &plan.flow_single {
-            let _ = writeln!(w, "    flows[{r}] = coefs[{k}] * v[{c}];");
+            st!(b, "flows[{r}] = coefs[{k}] * v[{c}];");
         }
         for &[r, c1, c2, k] in &plan.flow_pairs {
-            let _ = writeln!(
-                w,
-                "    flows[{r}] = coefs[{k}] * v[{c1}] + coefs[{}] * v[{c2}];",
+            st!(
+                b,
+                "flows[{r}] = coefs[{k}] * v[{c1}] + coefs[{}] * v[{c2}];",
                 k + 1
             );
         }
@@ -237,54 +223,30 @@ impl Gen<'_> {
                 let _ = write!(e, " + coefs[{k2}] * v[{c2}]");
                 terms.next();
             }
-            let _ = writeln!(w, "    flows[{r}] = {e};");
+            st!(b, "flows[{r}] = {e};");
         }
         for (i, &(e, r, _, _)) in plan.springs.iter().enumerate() {
-            let _ = writeln!(
-                w,
-                "    efforts[{r}] = springs[{i}].3 + springs[{i}].2 * delta[{e}];"
+            st!(
+                b,
+                "efforts[{r}] = springs[{i}].3 + springs[{i}].2 * delta[{e}];"
             );
         }
         for (i, &(r, _)) in plan.dampers.iter().enumerate() {
-            let _ = writeln!(
-                w,
-                "    efforts[{r}] = dampers[{i}].1 * scale[{r}] * flows[{r}];"
+            st!(
+                b,
+                "efforts[{r}] = dampers[{i}].1 * scale[{r}] * flows[{r}];"
             );
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 
     fn gather(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
-        self.header(w, "gather", "", "bool");
-        bind(
-            w,
-            "coefs",
-            "layout.coefs",
-            "f64",
-            l.coefs.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "forces",
-            "ev.forces",
-            "f64",
-            ev.forces.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "efforts",
-            "ev.efforts",
-            "f64",
-            ev.efforts.len(),
-            false,
-            "false",
-        );
-        bind(w, "q", "ev.q", "f64", ev.q.len(), true, "false");
+        let mut b = Self::open(w, "gather", "", "bool", "false");
+        b.f64s("coefs", "layout.coefs", l.coefs.len())
+            .f64s("forces", "ev.forces", ev.forces.len())
+            .f64s("efforts", "ev.efforts", ev.efforts.len())
+            .f64s_mut("q", "ev.q", ev.q.len());
         for c in 0..ev.q.len() {
             let mut e = format!("forces[{c}]");
             for &(ci, r, k) in &l.plan.force_terms {
@@ -292,330 +254,185 @@ impl Gen<'_> {
                     let _ = write!(e, " - coefs[{k}] * efforts[{r}]");
                 }
             }
-            let _ = writeln!(w, "    q[{c}] = {e};");
+            st!(b, "q[{c}] = {e};");
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 
     fn accelerations(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
         let sp = &l.sparse;
         let nd = l.massive.len();
-        self.header(w, "accelerations", "", "bool");
-        bind(
-            w,
-            "ntval",
-            "layout.sparse.nt.val",
-            "f64",
-            sp.nt.val.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "nval",
-            "layout.sparse.n.val",
-            "f64",
-            sp.n.val.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "mdd",
-            "layout.mdd.data",
-            "f64",
-            l.mdd.data.len(),
-            false,
-            "false",
-        );
-        bind(w, "q", "ev.q", "f64", ev.q.len(), false, "false");
-        bind(w, "rhs", "ev.rhs", "f64", ev.rhs.len(), true, "false");
-        bind(w, "vdot", "ev.vdot", "f64", ev.vdot.len(), true, "false");
+        let mut b = Self::open(w, "accelerations", "", "bool", "false");
+        b.f64s("ntval", "layout.sparse.nt.val", sp.nt.val.len())
+            .f64s("nval", "layout.sparse.n.val", sp.n.val.len())
+            .f64s("mdd", "layout.mdd.data", l.mdd.data.len())
+            .f64s("q", "ev.q", ev.q.len())
+            .f64s_mut("rhs", "ev.rhs", ev.rhs.len())
+            .f64s_mut("vdot", "ev.vdot", ev.vdot.len());
         let modulated = l.constraints_modulated;
         // The right-hand side's source: Q, or Q − M c with c = P (−Ȧ v) (the inputs held).
         let source = if modulated {
-            self.constraint_rates(w);
+            self.constraint_rates(&mut b);
             "resid"
         } else {
             "q"
         };
         for i in 0..ev.rhs.len() {
-            let _ = writeln!(w, "    rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", source));
+            st!(b, "rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", source));
         }
         if nd > 0 && sp.mdd_diagonal {
             for (a, &k) in l.massive.iter().enumerate() {
-                let _ = writeln!(w, "    rhs[{k}] *= mdd[{}];", a * nd + a);
+                st!(b, "rhs[{k}] *= mdd[{}];", a * nd + a);
             }
         } else if nd > 0 {
             let env = &l.mdd_envelope;
-            bind(
-                w,
-                "inv",
-                "layout.mdd_envelope.inv_diag()",
-                "f64",
-                nd,
-                false,
-                "false",
-            );
-            bind(w, "g", "ev.gathered", "f64", nd, true, "false");
+            b.f64s("inv", "layout.mdd_envelope.inv_diag()", nd)
+                .f64s_mut("g", "ev.gathered", nd);
             for (a, &k) in l.massive.iter().enumerate() {
-                let _ = writeln!(w, "    g[{a}] = rhs[{k}];");
+                st!(b, "g[{a}] = rhs[{k}];");
             }
             for i in 0..nd {
                 let mut e = format!("g[{i}]");
                 for k in env.first[i]..i {
                     let _ = write!(e, " - mdd[{}] * g[{k}]", i * nd + k);
                 }
-                let _ = writeln!(w, "    g[{i}] = ({e}) * inv[{i}];");
+                st!(b, "g[{i}] = ({e}) * inv[{i}];");
             }
             for i in (0..nd).rev() {
                 let mut e = format!("g[{i}]");
                 for k in (i + 1..nd).filter(|&k| env.first[k] <= i) {
                     let _ = write!(e, " - mdd[{}] * g[{k}]", k * nd + i);
                 }
-                let _ = writeln!(w, "    g[{i}] = ({e}) * inv[{i}];");
+                st!(b, "g[{i}] = ({e}) * inv[{i}];");
             }
             for (a, &k) in l.massive.iter().enumerate() {
-                let _ = writeln!(w, "    rhs[{k}] = g[{a}];");
+                st!(b, "rhs[{k}] = g[{a}];");
             }
         }
         for &k in &l.massless {
-            let _ = writeln!(w, "    rhs[{k}] = 0.0;");
+            st!(b, "rhs[{k}] = 0.0;");
         }
         for i in 0..l.n {
             let row = csr_row(&sp.n, i, "nval", "rhs");
             if modulated {
-                let _ = writeln!(w, "    vdot[{i}] = ({row}) + c[{i}];");
+                st!(b, "vdot[{i}] = ({row}) + c[{i}];");
             } else {
-                let _ = writeln!(w, "    vdot[{i}] = {row};");
+                st!(b, "vdot[{i}] = {row};");
             }
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 
     /// `c = P (−Ȧ v)` and `resid = Q − M c` (the terms of modulated constraints), with the
     /// interpreter's loops unrolled: every coordinate for every constraint whose `Ȧ v`
     /// is not zero.
-    fn constraint_rates(&self, w: &mut String) {
+    fn constraint_rates(&self, b: &mut Body<'_>) {
         let (l, ev) = (self.layout, self.ev);
         let (n, m) = (l.n, l.pmat.cols);
-        bind(
-            w,
-            "rates",
-            "ev.rates",
-            "f64",
-            ev.rates.len(),
-            false,
-            "false",
-        );
-        bind(w, "v", "ev.v", "f64", ev.v.len(), false, "false");
-        bind(
-            w,
-            "pmat",
-            "layout.pmat.data",
-            "f64",
-            l.pmat.data.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "mval",
-            "layout.sparse.mass.val",
-            "f64",
-            l.sparse.mass.val.len(),
-            false,
-            "false",
-        );
-        bind(w, "c", "ev.c", "f64", ev.c.len(), true, "false");
-        bind(w, "resid", "ev.resid", "f64", ev.resid.len(), true, "false");
+        b.f64s("rates", "ev.rates", ev.rates.len())
+            .f64s("v", "ev.v", ev.v.len())
+            .f64s("pmat", "layout.pmat.data", l.pmat.data.len())
+            .f64s("mval", "layout.sparse.mass.val", l.sparse.mass.val.len())
+            .f64s_mut("c", "ev.c", ev.c.len())
+            .f64s_mut("resid", "ev.resid", ev.resid.len());
         for i in 0..n {
-            let _ = writeln!(w, "    c[{i}] = 0.0;");
+            st!(b, "c[{i}] = 0.0;");
         }
         for (q, con) in l.constraints.iter().enumerate() {
             let mut e = String::from("0.0");
             for k in l.row_start[con.row]..l.row_start[con.row + 1] {
                 let _ = write!(e, " + rates[{k}] * v[{}]", l.cols[k]);
             }
-            let _ = writeln!(w, "    let adot_v = {e};\n    if adot_v != 0.0 {{");
+            st!(b, "let adot_v = {e};\n    if adot_v != 0.0 {{");
             for i in 0..n {
-                let _ = writeln!(w, "        c[{i}] -= pmat[{}] * adot_v;", i * m + q);
+                st!(b, "    c[{i}] -= pmat[{}] * adot_v;", i * m + q);
             }
-            let _ = writeln!(w, "    }}");
+            b.line("}");
         }
         for i in 0..n {
-            let _ = writeln!(
-                w,
-                "    resid[{i}] = q[{i}] - ({});",
-                csr_row(&l.sparse.mass, i, "mval", "c")
-            );
+            let row = csr_row(&l.sparse.mass, i, "mval", "c");
+            st!(b, "resid[{i}] = q[{i}] - ({row});");
         }
     }
 
     fn constraint_forces(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
         let sp = &l.sparse;
-        self.header(w, "constraint_forces", "", "Option<f64>");
-        bind(
-            w,
-            "mval",
-            "layout.sparse.mass.val",
-            "f64",
-            sp.mass.val.len(),
-            false,
-            "None",
-        );
-        bind(
-            w,
-            "lval",
-            "layout.sparse.lambda.val",
-            "f64",
-            sp.lambda.val.len(),
-            false,
-            "None",
-        );
-        bind(w, "vdot", "ev.vdot", "f64", ev.vdot.len(), false, "None");
-        bind(w, "q", "ev.q", "f64", ev.q.len(), false, "None");
-        bind(w, "resid", "ev.resid", "f64", l.n, true, "None");
-        bind(
-            w,
-            "lambda",
-            "ev.lambda",
-            "f64",
-            ev.lambda.len(),
-            true,
-            "None",
-        );
+        let mut b = Self::open(w, "constraint_forces", "", "Option<f64>", "None");
+        b.f64s("mval", "layout.sparse.mass.val", sp.mass.val.len())
+            .f64s("lval", "layout.sparse.lambda.val", sp.lambda.val.len())
+            .f64s("vdot", "ev.vdot", ev.vdot.len())
+            .f64s("q", "ev.q", ev.q.len())
+            .f64s_mut("resid", "ev.resid", l.n)
+            .f64s_mut("lambda", "ev.lambda", ev.lambda.len());
         for &i in &l.plan.lambda_columns {
-            let _ = writeln!(
-                w,
-                "    resid[{i}] = {} - q[{i}];",
+            st!(
+                b,
+                "resid[{i}] = {} - q[{i}];",
                 csr_row(&sp.mass, i, "mval", "vdot")
             );
         }
-        let _ = writeln!(w, "    let mut change: f64 = 0.0;");
+        b.line("let mut change: f64 = 0.0;");
         for k in 0..ev.lambda.len() {
-            let _ = writeln!(
-                w,
-                "    let l = {};\n    change = change.max((l - lambda[{k}]).abs());\n    lambda[{k}] = l;",
-                csr_row(&sp.lambda, k, "lval", "resid")
-            );
+            st!(b, "let l = {};", csr_row(&sp.lambda, k, "lval", "resid"));
+            st!(b, "change = change.max((l - lambda[{k}]).abs());");
+            st!(b, "lambda[{k}] = l;");
         }
-        let _ = writeln!(w, "    Some(change)\n}}");
+        b.close("Some(change)");
     }
 
     fn derivatives(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
-        self.header(w, "derivatives", "", "bool");
-        bind(w, "rhs", "ev.rhs", "f64", ev.rhs.len(), false, "false");
-        bind(
-            w,
-            "flows",
-            "ev.flows",
-            "f64",
-            ev.flows.len(),
-            false,
-            "false",
-        );
-        bind(w, "dx", "ev.dx", "f64", ev.dx.len(), true, "false");
+        let mut b = Self::open(w, "derivatives", "", "bool", "false");
+        b.f64s("rhs", "ev.rhs", ev.rhs.len())
+            .f64s("flows", "ev.flows", ev.flows.len())
+            .f64s_mut("dx", "ev.dx", ev.dx.len());
         let nd = l.massive.len();
         for (k, &j) in l.massive.iter().enumerate() {
-            let _ = writeln!(w, "    dx[{k}] = rhs[{j}];");
+            st!(b, "dx[{k}] = rhs[{j}];");
         }
         for (k, &r) in l.plan.compliance_rows.iter().enumerate() {
-            let _ = writeln!(w, "    dx[{}] = flows[{r}];", nd + k);
+            st!(b, "dx[{}] = flows[{r}];", nd + k);
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 
     fn powers(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
         let plan = &l.plan;
-        self.header(w, "powers", "", "bool");
-        let np = plan.preloads.len();
-        bind(
-            w,
+        let mut b = Self::open(w, "powers", "", "bool", "false");
+        b.tuples(
             "preloads",
             "layout.plan.preloads",
             "(usize, usize, f64)",
-            np,
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "efforts",
-            "ev.efforts",
-            "f64",
-            ev.efforts.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "flows",
-            "ev.flows",
-            "f64",
-            ev.flows.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "inputs",
-            "ev.inputs",
-            "f64",
-            ev.inputs.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "lambda",
-            "ev.lambda",
-            "f64",
-            ev.lambda.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "forces",
-            "ev.forces",
-            "f64",
-            ev.forces.len(),
-            false,
-            "false",
-        );
-        bind(w, "v", "ev.v", "f64", ev.v.len(), false, "false");
-        bind(w, "power", "ev.power", "f64", ev.power.len(), true, "false");
-        bind(
-            w,
-            "port_power",
-            "ev.port_power",
-            "f64",
-            ev.port_power.len(),
-            true,
-            "false",
-        );
-        for &(i, a, b) in &plan.dissipator_rows {
+            plan.preloads.len(),
+        )
+        .f64s("efforts", "ev.efforts", ev.efforts.len())
+        .f64s("flows", "ev.flows", ev.flows.len())
+        .f64s("inputs", "ev.inputs", ev.inputs.len())
+        .f64s("lambda", "ev.lambda", ev.lambda.len())
+        .f64s("forces", "ev.forces", ev.forces.len())
+        .f64s("v", "ev.v", ev.v.len())
+        .f64s_mut("power", "ev.power", ev.power.len())
+        .f64s_mut("port_power", "ev.port_power", ev.port_power.len());
+        for &(i, a, end) in &plan.dissipator_rows {
             let mut e = format!("efforts[{a}] * flows[{a}]");
-            for r in a + 1..b {
+            for r in a + 1..end {
                 let _ = write!(e, " + efforts[{r}] * flows[{r}]");
             }
-            let _ = writeln!(w, "    power[{i}] = {e};");
+            st!(b, "power[{i}] = {e};");
         }
         let mut preload = String::from("0.0");
         for (i, &(_, r, _)) in plan.preloads.iter().enumerate() {
             let _ = write!(preload, " + preloads[{i}].2 * flows[{r}]");
         }
-        let _ = writeln!(w, "    let preload_power = {preload};");
+        st!(b, "let preload_power = {preload};");
         for &(p, r) in &plan.effort_ports {
-            let _ = writeln!(w, "    port_power[{p}] = inputs[{p}] * flows[{r}];");
+            st!(b, "port_power[{p}] = inputs[{p}] * flows[{r}];");
         }
         for &(p, q) in &plan.flow_ports {
-            let _ = writeln!(w, "    port_power[{p}] = lambda[{q}] * inputs[{p}];");
+            st!(b, "port_power[{p}] = lambda[{q}] * inputs[{p}];");
         }
         // `Iterator::sum` of f64 starts at −0.0, which adds nothing to any value.
         let source = if l.n == 0 {
@@ -626,53 +443,33 @@ impl Gen<'_> {
                 .collect::<Vec<_>>()
                 .join(" + ")
         };
-        let _ = writeln!(w, "    let source: f64 = {source};");
-        let _ = writeln!(w, "    ev.source_power = source - preload_power;");
-        let _ = writeln!(w, "    true\n}}");
+        st!(b, "let source: f64 = {source};");
+        b.line("ev.source_power = source - preload_power;");
+        b.close("true");
     }
 
     fn inertia_powers(&self, w: &mut String) {
         let (l, ev) = (self.layout, self.ev);
-        let ni = l.plan.inertias.len();
-        self.header(w, "inertia_powers", "", "bool");
-        bind(
-            w,
+        let mut b = Self::open(w, "inertia_powers", "", "bool", "false");
+        b.tuples(
             "inertias",
             "layout.plan.inertias",
             "(usize, usize, f64)",
-            ni,
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "coefs",
-            "layout.coefs",
-            "f64",
-            l.coefs.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "flows",
-            "ev.flows",
-            "f64",
-            ev.flows.len(),
-            false,
-            "false",
-        );
-        bind(w, "vdot", "ev.vdot", "f64", ev.vdot.len(), false, "false");
-        bind(w, "power", "ev.power", "f64", ev.power.len(), true, "false");
+            l.plan.inertias.len(),
+        )
+        .f64s("coefs", "layout.coefs", l.coefs.len())
+        .f64s("flows", "ev.flows", ev.flows.len())
+        .f64s("vdot", "ev.vdot", ev.vdot.len())
+        .f64s_mut("power", "ev.power", ev.power.len());
         // No triads: the transport term is 0.0 (added, as the interpreter does).
         for (j, &(i, r, _)) in l.plan.inertias.iter().enumerate() {
-            let _ = writeln!(
-                w,
-                "    power[{i}] = (inertias[{j}].2 * ({}) + 0.0) * flows[{r}];",
-                layout_row(l, r, "vdot")
+            let a = layout_row(l, r, "vdot");
+            st!(
+                b,
+                "power[{i}] = (inertias[{j}].2 * ({a}) + 0.0) * flows[{r}];"
             );
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 
     fn stage_sums(&self, w: &mut String) {
@@ -681,40 +478,17 @@ impl Gen<'_> {
             w,
             "\nfn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [f64], weight: f64) -> bool {{"
         );
-        bind(
-            w,
-            "power",
-            "ev.power",
-            "f64",
-            ev.power.len(),
-            false,
-            "false",
-        );
-        bind(
-            w,
-            "port_power",
-            "ev.port_power",
-            "f64",
-            ev.port_power.len(),
-            false,
-            "false",
-        );
-        bind(w, "acc", "acc", "f64", ev.power.len(), true, "false");
-        bind(
-            w,
-            "port_acc",
-            "port_acc",
-            "f64",
-            ev.port_power.len(),
-            true,
-            "false",
-        );
+        let mut b = Body { w, fail: "false" };
+        b.f64s("power", "ev.power", ev.power.len())
+            .f64s("port_power", "ev.port_power", ev.port_power.len())
+            .f64s_mut("acc", "acc", ev.power.len())
+            .f64s_mut("port_acc", "port_acc", ev.port_power.len());
         for &i in &l.plan.dissipators {
-            let _ = writeln!(w, "    acc[{i}] += weight * power[{i}];");
+            st!(b, "acc[{i}] += weight * power[{i}];");
         }
         for p in 0..ev.port_power.len() {
-            let _ = writeln!(w, "    port_acc[{p}] += weight * port_power[{p}];");
+            st!(b, "port_acc[{p}] += weight * port_power[{p}];");
         }
-        let _ = writeln!(w, "    true\n}}");
+        b.close("true");
     }
 }

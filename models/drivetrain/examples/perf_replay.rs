@@ -4,20 +4,11 @@
 //! for identical results and measured without the co-simulation around it.
 //!
 //! `cargo run --release -p drivetrain --example perf_replay -- results.csv [reduced]`
-//! (`reduced`: every element outside the seed paper's kept set removed).
+//! (`reduced`: the class VI truck's 99.22 % set, which for the drivetrain is the seed
+//! paper's, `drivetrain::kernels::TRUCK_REDUCED_KEPT`).
 
-use drivetrain::elements::ELEMENTS;
-use drivetrain::{Fmu, outputs};
+use drivetrain::{Fmu, kernels, outputs};
 use fmu_export::{FmuModel, InstanceContext};
-
-const KEPT: [&str; 6] = [
-    "Drivetrain\\Prop_Diff\\B_churning",
-    "Drivetrain\\Transmission\\B_churning",
-    "Drivetrain\\Transmission\\T_charging",
-    "Drivetrain\\Transmission\\gear",
-    "Drivetrain\\Prop_Diff\\differential",
-    "Drivetrain\\TC\\FluidCoupling",
-];
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
@@ -47,9 +38,7 @@ fn main() -> Result<(), String> {
     };
     let mut u = Fmu::instantiate(&ctx).map_err(|e| e.to_string())?;
     if args.get(2).map(String::as_str) == Some("reduced") {
-        for (i, e) in ELEMENTS.iter().enumerate() {
-            u.removed.set(i, !KEPT.contains(&e.name));
-        }
+        u.removed = kernels::truck_reduced();
     }
     let set = |u: &mut Fmu, row: &[f64]| {
         u.model.inputs.engine_speed = row[ce];

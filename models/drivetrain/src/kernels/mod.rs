@@ -29,11 +29,7 @@ pub const TRUCK_REDUCED_KEPT: [&str; 6] = [
 
 /// The truck's reduced set: every element outside [`TRUCK_REDUCED_KEPT`].
 pub fn truck_reduced() -> RemovalSet {
-    let mut r = RemovalSet::NONE;
-    for (i, e) in ELEMENTS.iter().enumerate() {
-        r.set(i, !TRUCK_REDUCED_KEPT.contains(&e.name));
-    }
-    r
+    RemovalSet::keeping(&ELEMENTS, &TRUCK_REDUCED_KEPT)
 }
 
 /// Each compiled set: its kernel's name, the removal set, the file (under `src/kernels/`)
