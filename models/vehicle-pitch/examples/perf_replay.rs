@@ -3,12 +3,15 @@
 //! bit-exact checksum of the outputs, so an optimisation can be checked for identical
 //! results and measured without the co-simulation around it.
 //!
-//! `cargo run --release -p vehicle-pitch --example perf_replay -- results.csv [reduced]`
-//! (`reduced`: every element outside the seed paper's kept set removed).
+//! `cargo run --release -p vehicle-pitch --example perf_replay -- results.csv [reduced|truck-reduced]`
+//! (`reduced`: every element outside the seed paper's kept set removed; `truck-reduced`:
+//! the class VI truck's 99.22 % set, which keeps the paper's set but the front tyre's slip,
+//! `vehicle_pitch::kernels::TRUCK_REDUCED_KEPT`, and runs its compiled kernel).
 
+use energy::RemovalSet;
 use fmu_export::{FmuModel, InstanceContext};
 use vehicle_pitch::elements::ELEMENTS;
-use vehicle_pitch::{Fmu, Inputs, outputs};
+use vehicle_pitch::{Fmu, Inputs, kernels, outputs};
 
 const KEPT: [&str; 12] = [
     "VehiclePitch\\body\\Mx",
@@ -29,7 +32,7 @@ fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
     let path = args
         .get(1)
-        .ok_or("usage: perf_replay results.csv [reduced]")?;
+        .ok_or("usage: perf_replay results.csv [reduced|truck-reduced]")?;
     let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().ok_or("empty csv")?.split(',').collect();
@@ -48,10 +51,11 @@ fn main() -> Result<(), String> {
         resource_dir: None,
     })
     .map_err(|e| e.to_string())?;
-    if args.get(2).map(String::as_str) == Some("reduced") {
-        for (i, e) in ELEMENTS.iter().enumerate() {
-            u.removed.set(i, !KEPT.contains(&e.name));
-        }
+    match args.get(2).map(String::as_str) {
+        Some("reduced") => u.removed = RemovalSet::keeping(&ELEMENTS, &KEPT),
+        Some("truck-reduced") => u.removed = kernels::truck_reduced(),
+        Some(other) => return Err(format!("unknown set {other} (reduced or truck-reduced)")),
+        None => {}
     }
     let input = |row: &[f64]| Inputs {
         drive_torque: row[ct],
