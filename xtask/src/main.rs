@@ -187,9 +187,6 @@ fn test(extra: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// Rewrites `tests/golden/class6-truck.json` from today's model (after a deliberate
-/// physics change): the truck tests run with `PROPER_REGENERATE_GOLDEN=1` and write the
-/// file instead of comparing; then the plain test run must pass against it.
 /// The model crates with compiled kernels (`energy::kernel`).
 const KERNEL_CRATES: [&str; 2] = ["drivetrain", "vehicle-pitch"];
 
@@ -208,7 +205,7 @@ fn kernels() -> Result<()> {
                 "--",
                 "the_compiled_kernels_are_current_and_chosen",
             ])
-            .env("PROPER_WRITE_KERNELS", "1"))?;
+            .env(fmu_export::energy::kernel::WRITE_KERNELS, "1"))?;
     }
     for krate in KERNEL_CRATES {
         run(cargo()
@@ -218,13 +215,16 @@ fn kernels() -> Result<()> {
             "{}",
             root.join("models")
                 .join(krate)
-                .join("src/kernel.rs")
+                .join("src/kernels")
                 .display()
         );
     }
     Ok(())
 }
 
+/// Rewrites `tests/golden/class6-truck.json` from today's model (after a deliberate
+/// physics change): the truck tests run with `PROPER_REGENERATE_GOLDEN=1` and write the
+/// file instead of comparing; then the plain test run must pass against it.
 fn golden() -> Result<()> {
     let root = workspace_root();
     fmus()?;

@@ -696,28 +696,7 @@ impl Evaluator {
     /// Powers at the current evaluation: every dissipator's, each port's, the sources'
     /// (net of preloads), and — with `storage` — the inertias' and compliances'.
     fn powers(&mut self, layout: &Layout, storage: bool) {
-        // The kernel gives the dissipators', ports' and sources' powers; the storage
-        // elements' (end of a step only) are interpreted.
-        let kernel = layout
-            .kernel
-            .get()
-            .is_some_and(|k| (k.powers)(layout, self));
-        let plan = &layout.plan;
-        let (efforts, flows, power) = (&self.efforts[..], &self.flows[..], &mut self.power[..]);
-        let mut preload_power = 0.0;
-        if !kernel {
-            for &(i, a, b) in &plan.dissipator_rows {
-                // Every dissipator has a row; 0 + x is x, so the first term starts the sum.
-                let mut p = efforts[a] * flows[a];
-                for r in a + 1..b {
-                    p += efforts[r] * flows[r];
-                }
-                power[i] = p;
-            }
-            for &(_, r, preload) in &plan.preloads {
-                preload_power += preload * self.flows[r];
-            }
-        }
+        // The storage elements' (each writes only its own entry, so the order is free).
         if storage || !layout.triads.is_empty() {
             self.inertia_powers(layout);
         }
@@ -731,12 +710,32 @@ impl Evaluator {
                 self.power[e] = (self.efforts[r] - preload) * self.flows[r];
             }
         }
-        if !kernel {
-            self.port_powers(layout);
-            // Power of the model's source forces, less the preloads they hold up.
-            let source: f64 = self.forces.iter().zip(&self.v).map(|(f, v)| f * v).sum();
-            self.source_power = source - preload_power;
+        // The dissipators', ports' and sources': compiled, or interpreted here.
+        if layout
+            .kernel
+            .get()
+            .is_some_and(|k| (k.powers)(layout, self))
+        {
+            return;
         }
+        let plan = &layout.plan;
+        let (efforts, flows, power) = (&self.efforts[..], &self.flows[..], &mut self.power[..]);
+        for &(i, a, b) in &plan.dissipator_rows {
+            // Every dissipator has a row; 0 + x is x, so the first term starts the sum.
+            let mut p = efforts[a] * flows[a];
+            for r in a + 1..b {
+                p += efforts[r] * flows[r];
+            }
+            power[i] = p;
+        }
+        let mut preload_power = 0.0;
+        for &(_, r, preload) in &plan.preloads {
+            preload_power += preload * self.flows[r];
+        }
+        self.port_powers(layout);
+        // Power of the model's source forces, less the preloads they hold up.
+        let source: f64 = self.forces.iter().zip(&self.v).map(|(f, v)| f * v).sum();
+        self.source_power = source - preload_power;
     }
 
     /// Every kept inertia's power `(m a + transport) f`.
