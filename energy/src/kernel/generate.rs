@@ -1,6 +1,12 @@
 //! Writes a layout's kernel as Rust source: the interpreter's operations of
 //! `solve/mod.rs` in the same order, with the indices as constants and every buffer bound
 //! once as an array of the pattern's length (so the constant indices need no checks).
+//!
+//! Each part of an evaluation (flows, forces, accelerations, …) is written once as a
+//! [`Part`]: the arrays it binds and its statements. A part is emitted alone (what the
+//! interpreter's pieces call, e.g. inside the massless Newton solve) and fused with its
+//! neighbours into the three calls of a whole evaluation (`prepare`, `respond`,
+//! `finish`), which bind each array once.
 
 use std::fmt::Write;
 
@@ -10,7 +16,7 @@ use crate::layout::Layout;
 use crate::solve::Evaluator;
 
 /// The generated functions, in the order of the `Kernel` fields.
-const FUNCTIONS: [&str; 9] = [
+const FUNCTIONS: [&str; 12] = [
     "scatter",
     "flows",
     "gather",
@@ -20,6 +26,9 @@ const FUNCTIONS: [&str; 9] = [
     "powers",
     "inertia_powers",
     "stage_sums",
+    "prepare",
+    "respond",
+    "finish",
 ];
 
 /// The source of a module holding `pub static <name>: Kernel` for `layout`'s pattern;
@@ -55,65 +64,209 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
         let _ = writeln!(w, "    {f},");
     }
     let _ = writeln!(w, "}};");
-    g.scatter(w);
-    g.flows(w);
-    g.gather(w);
-    g.accelerations(w);
-    g.constraint_forces(w);
-    g.derivatives(w);
-    g.powers(w);
-    g.inertia_powers(w);
+    let (scatter, flows, gather) = (g.scatter(), g.flows(), g.gather());
+    let (accelerations, lambda) = (g.accelerations(), g.constraint_forces());
+    let (derivatives, powers, inertia) = (g.derivatives(), g.powers(), g.inertia_powers());
+    let (clear, effort_ports) = (g.clear_laws(), g.effort_ports());
+    let one = |w: &mut String, f: &str, extra: &str, part: &Part| {
+        emit(w, f, extra, "bool", "false", &[Block::Always(part)], "true");
+    };
+    one(w, "scatter", ", x: &[f64]", &scatter);
+    one(w, "flows", "", &flows);
+    one(w, "gather", "", &gather);
+    one(w, "accelerations", "", &accelerations);
+    emit(
+        w,
+        "constraint_forces",
+        "",
+        "Option<f64>",
+        "None",
+        &[
+            Block::Line("let mut change: f64 = 0.0;"),
+            Block::Always(&lambda),
+        ],
+        "Some(change)",
+    );
+    one(w, "derivatives", "", &derivatives);
+    one(w, "powers", "", &powers);
+    one(w, "inertia_powers", "", &inertia);
     g.stage_sums(w);
+    emit(
+        w,
+        "prepare",
+        ", x: &[f64]",
+        "bool",
+        "false",
+        &[
+            Block::Always(&scatter),
+            Block::Always(&g.flow_inputs()),
+            Block::Always(&flows),
+            Block::Always(&clear),
+        ],
+        "true",
+    );
+    emit(
+        w,
+        "respond",
+        ", constraint_forces: bool",
+        "Option<f64>",
+        "None",
+        &[
+            Block::Always(&gather),
+            Block::Always(&effort_ports),
+            Block::Always(&accelerations),
+            Block::Line("let mut change: f64 = 0.0;"),
+            Block::If("constraint_forces", &lambda),
+        ],
+        "Some(change)",
+    );
+    emit(
+        w,
+        "finish",
+        ", powers: bool, storage: bool",
+        "bool",
+        "false",
+        &[
+            Block::Always(&derivatives),
+            Block::If("powers && storage", &inertia),
+            Block::If("powers", &powers),
+        ],
+        "true",
+    );
     Ok(s)
 }
 
-/// A statement of the function `b` writes (arguments as for `format!`).
+/// `format!` into a part's statements.
 macro_rules! st {
-    ($b:expr, $($fmt:tt)*) => {
-        $b.line(&format!($($fmt)*))
+    ($p:expr, $($fmt:tt)*) => {
+        $p.stmts.push(format!($($fmt)*))
     };
 }
 
-/// The text of one generated function: its signature, its arrays (each binding returns
-/// the function's failure value when a buffer has another length), its statements.
-struct Body<'a> {
-    w: &'a mut String,
-    fail: &'static str,
+/// An array a part reads or writes: `name: &[ty; len]` (or `&mut`) bound to `expr`.
+struct Bind {
+    name: &'static str,
+    expr: &'static str,
+    ty: &'static str,
+    len: usize,
+    mutable: bool,
 }
 
-impl Body<'_> {
-    fn bind(&mut self, name: &str, expr: &str, ty: &str, len: usize, m: &str) -> &mut Self {
-        let fail = self.fail;
-        let _ = writeln!(
-            self.w,
-            "    let Ok({name}) = <&{m}[{ty}; {len}]>::try_from(&{m}{expr}[..]) else {{ return {fail}; }};"
-        );
+/// One part of an evaluation: its arrays and its statements.
+#[derive(Default)]
+struct Part {
+    binds: Vec<Bind>,
+    stmts: Vec<String>,
+}
+
+impl Part {
+    fn bind(
+        &mut self,
+        name: &'static str,
+        expr: &'static str,
+        ty: &'static str,
+        len: usize,
+        mutable: bool,
+    ) -> &mut Self {
+        self.binds.push(Bind {
+            name,
+            expr,
+            ty,
+            len,
+            mutable,
+        });
         self
     }
 
     /// `name: &[f64; len]` bound to `expr`.
-    fn f64s(&mut self, name: &str, expr: &str, len: usize) -> &mut Self {
-        self.bind(name, expr, "f64", len, "")
+    fn f64s(&mut self, name: &'static str, expr: &'static str, len: usize) -> &mut Self {
+        self.bind(name, expr, "f64", len, false)
     }
 
     /// `name: &mut [f64; len]` bound to `expr`.
-    fn f64s_mut(&mut self, name: &str, expr: &str, len: usize) -> &mut Self {
-        self.bind(name, expr, "f64", len, "mut ")
+    fn f64s_mut(&mut self, name: &'static str, expr: &'static str, len: usize) -> &mut Self {
+        self.bind(name, expr, "f64", len, true)
     }
 
     /// `name: &[ty; len]` bound to `expr` (the plan's tuples).
-    fn tuples(&mut self, name: &str, expr: &str, ty: &str, len: usize) -> &mut Self {
-        self.bind(name, expr, ty, len, "")
+    fn tuples(
+        &mut self,
+        name: &'static str,
+        expr: &'static str,
+        ty: &'static str,
+        len: usize,
+    ) -> &mut Self {
+        self.bind(name, expr, ty, len, false)
     }
+}
 
-    fn line(&mut self, statement: &str) {
-        let _ = writeln!(self.w, "    {statement}");
-    }
+/// A piece of a generated function's body.
+enum Block<'a> {
+    /// A part's statements.
+    Always(&'a Part),
+    /// A part's statements under a condition on the function's arguments.
+    If(&'static str, &'a Part),
+    /// One statement of the function itself.
+    Line(&'static str),
+}
 
-    /// Ends the function with `last` as its value.
-    fn close(self, last: &str) {
-        let _ = writeln!(self.w, "    {last}\n}}");
+/// Writes `fn f(layout, ev{extra}) -> ret`: the union of its parts' arrays, each bound
+/// once (mutably if any part writes it; the binding returns `fail` when the buffer has
+/// another length), then the blocks in order, then `last`.
+fn emit(
+    w: &mut String,
+    f: &str,
+    extra: &str,
+    ret: &str,
+    fail: &str,
+    blocks: &[Block<'_>],
+    last: &str,
+) {
+    let _ = writeln!(
+        w,
+        "\nfn {f}(layout: &Layout, ev: &mut Evaluator{extra}) -> {ret} {{"
+    );
+    let mut binds: Vec<(&Bind, bool)> = Vec::new();
+    for block in blocks {
+        let (Block::Always(p) | Block::If(_, p)) = block else {
+            continue;
+        };
+        for b in &p.binds {
+            match binds.iter_mut().find(|(have, _)| have.name == b.name) {
+                Some((_, mutable)) => *mutable |= b.mutable,
+                None => binds.push((b, b.mutable)),
+            }
+        }
     }
+    for (b, mutable) in binds {
+        let m = if mutable { "mut " } else { "" };
+        let _ = writeln!(
+            w,
+            "    let Ok({}) = <&{m}[{}; {}]>::try_from(&{m}{}[..]) else {{ return {fail}; }};",
+            b.name, b.ty, b.len, b.expr
+        );
+    }
+    for block in blocks {
+        match block {
+            Block::Always(p) => {
+                for s in &p.stmts {
+                    let _ = writeln!(w, "    {s}");
+                }
+            }
+            Block::If(cond, p) if !p.stmts.is_empty() => {
+                let _ = writeln!(w, "    if {cond} {{");
+                for s in &p.stmts {
+                    let _ = writeln!(w, "        {s}");
+                }
+                let _ = writeln!(w, "    }}");
+            }
+            Block::If(..) => {}
+            Block::Line(s) => {
+                let _ = writeln!(w, "    {s}");
+            }
+        }
+    }
+    let _ = writeln!(w, "    {last}\n}}");
 }
 
 /// `0.0 + coefs[k]·x[cols[k]] + …` over kinematics row `r` (what `Layout::row_dot` sums).
@@ -140,42 +293,39 @@ struct Gen<'a> {
 }
 
 impl Gen<'_> {
-    /// Opens `fn f(layout, ev{extra}) -> ret`, failing with `fail`.
-    fn open<'w>(
-        w: &'w mut String,
-        f: &str,
-        extra: &str,
-        ret: &str,
-        fail: &'static str,
-    ) -> Body<'w> {
-        let _ = writeln!(
-            w,
-            "\nfn {f}(layout: &Layout, ev: &mut Evaluator{extra}) -> {ret} {{"
-        );
-        Body { w, fail }
-    }
-
-    fn scatter(&self, w: &mut String) {
+    fn scatter(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
-        let mut b = Self::open(w, "scatter", ", x: &[f64]", "bool", "false");
-        b.f64s("x", "x", ev.dx.len())
+        let mut p = Part::default();
+        p.f64s("x", "x", ev.dx.len())
             .f64s_mut("wv", "ev.w", ev.w.len())
             .f64s_mut("delta", "ev.delta", ev.delta.len());
         let nd = l.massive.len();
         for (k, &j) in l.massive.iter().enumerate() {
-            st!(b, "wv[{j}] = x[{k}];");
+            st!(p, "wv[{j}] = x[{k}];");
         }
         for (k, &e) in l.compliance_states.iter().enumerate() {
-            st!(b, "delta[{e}] = x[{}];", nd + k);
+            st!(p, "delta[{e}] = x[{}];", nd + k);
         }
-        b.close("true");
+        p
     }
 
-    fn flows(&self, w: &mut String) {
+    /// The imposed flows from the flow inputs (`b`).
+    fn flow_inputs(&self) -> Part {
+        let ev = self.ev;
+        let mut p = Part::default();
+        p.f64s("inputs", "ev.inputs", ev.inputs.len())
+            .f64s_mut("b", "ev.b", ev.b.len());
+        for &(q, i) in &self.layout.plan.flow_inputs {
+            st!(p, "b[{q}] = inputs[{i}];");
+        }
+        p
+    }
+
+    fn flows(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
         let (sp, plan) = (&l.sparse, &l.plan);
-        let mut b = Self::open(w, "flows", "", "bool", "false");
-        b.f64s("nval", "layout.sparse.n.val", sp.n.val.len())
+        let mut p = Part::default();
+        p.f64s("nval", "layout.sparse.n.val", sp.n.val.len())
             .f64s("pval", "layout.sparse.p.val", sp.p.val.len())
             .f64s("coefs", "layout.coefs", l.coefs.len())
             .tuples(
@@ -198,17 +348,17 @@ impl Gen<'_> {
             .f64s_mut("flows", "ev.flows", ev.flows.len())
             .f64s_mut("efforts", "ev.efforts", ev.efforts.len());
         for i in 0..l.n {
-            st!(b, "v[{i}] = {};", csr_row(&sp.n, i, "nval", "wv"));
+            st!(p, "v[{i}] = {};", csr_row(&sp.n, i, "nval", "wv"));
         }
         for &i in &plan.imposed_rows {
-            st!(b, "v[{i}] += {};", csr_row(&sp.p, i, "pval", "b"));
+            st!(p, "v[{i}] += {};", csr_row(&sp.p, i, "pval", "b"));
         }
         for &[r, c, k] in &plan.flow_single {
-            st!(b, "flows[{r}] = coefs[{k}] * v[{c}];");
+            st!(p, "flows[{r}] = coefs[{k}] * v[{c}];");
         }
         for &[r, c1, c2, k] in &plan.flow_pairs {
             st!(
-                b,
+                p,
                 "flows[{r}] = coefs[{k}] * v[{c1}] + coefs[{}] * v[{c2}];",
                 k + 1
             );
@@ -223,27 +373,42 @@ impl Gen<'_> {
                 let _ = write!(e, " + coefs[{k2}] * v[{c2}]");
                 terms.next();
             }
-            st!(b, "flows[{r}] = {e};");
+            st!(p, "flows[{r}] = {e};");
         }
         for (i, &(e, r, _, _)) in plan.springs.iter().enumerate() {
             st!(
-                b,
+                p,
                 "efforts[{r}] = springs[{i}].3 + springs[{i}].2 * delta[{e}];"
             );
         }
         for (i, &(r, _)) in plan.dampers.iter().enumerate() {
             st!(
-                b,
+                p,
                 "efforts[{r}] = dampers[{i}].1 * scale[{r}] * flows[{r}];"
             );
         }
-        b.close("true");
+        p
     }
 
-    fn gather(&self, w: &mut String) {
+    /// The model's rows and the source forces cleared before the model's laws.
+    fn clear_laws(&self) -> Part {
+        let ev = self.ev;
+        let mut p = Part::default();
+        p.f64s_mut("efforts", "ev.efforts", ev.efforts.len())
+            .f64s_mut("forces", "ev.forces", ev.forces.len());
+        for &r in &self.layout.plan.model_rows {
+            st!(p, "efforts[{r}] = 0.0;");
+        }
+        for c in 0..ev.forces.len() {
+            st!(p, "forces[{c}] = 0.0;");
+        }
+        p
+    }
+
+    fn gather(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
-        let mut b = Self::open(w, "gather", "", "bool", "false");
-        b.f64s("coefs", "layout.coefs", l.coefs.len())
+        let mut p = Part::default();
+        p.f64s("coefs", "layout.coefs", l.coefs.len())
             .f64s("forces", "ev.forces", ev.forces.len())
             .f64s("efforts", "ev.efforts", ev.efforts.len())
             .f64s_mut("q", "ev.q", ev.q.len());
@@ -254,17 +419,39 @@ impl Gen<'_> {
                     let _ = write!(e, " - coefs[{k}] * efforts[{r}]");
                 }
             }
-            st!(b, "q[{c}] = {e};");
+            st!(p, "q[{c}] = {e};");
         }
-        b.close("true");
+        p
     }
 
-    fn accelerations(&self, w: &mut String) {
+    /// The laws' forces saved (`q_laws`) and the effort ports' inputs added to them.
+    fn effort_ports(&self) -> Part {
+        let (l, ev) = (self.layout, self.ev);
+        let mut p = Part::default();
+        if l.plan.effort_ports.is_empty() {
+            return p;
+        }
+        p.f64s("coefs", "layout.coefs", l.coefs.len())
+            .f64s("inputs", "ev.inputs", ev.inputs.len())
+            .f64s_mut("q_laws", "ev.q_laws", ev.q_laws.len())
+            .f64s_mut("q", "ev.q", ev.q.len());
+        for c in 0..ev.q.len() {
+            st!(p, "q_laws[{c}] = q[{c}];");
+        }
+        for &(port, r) in &l.plan.effort_ports {
+            for k in l.row_start[r]..l.row_start[r + 1] {
+                st!(p, "q[{}] += coefs[{k}] * inputs[{port}];", l.cols[k]);
+            }
+        }
+        p
+    }
+
+    fn accelerations(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
         let sp = &l.sparse;
         let nd = l.massive.len();
-        let mut b = Self::open(w, "accelerations", "", "bool", "false");
-        b.f64s("ntval", "layout.sparse.nt.val", sp.nt.val.len())
+        let mut p = Part::default();
+        p.f64s("ntval", "layout.sparse.nt.val", sp.nt.val.len())
             .f64s("nval", "layout.sparse.n.val", sp.n.val.len())
             .f64s("mdd", "layout.mdd.data", l.mdd.data.len())
             .f64s("q", "ev.q", ev.q.len())
@@ -273,94 +460,96 @@ impl Gen<'_> {
         let modulated = l.constraints_modulated;
         // The right-hand side's source: Q, or Q − M c with c = P (−Ȧ v) (the inputs held).
         let source = if modulated {
-            self.constraint_rates(&mut b);
+            self.constraint_rates(&mut p);
             "resid"
         } else {
             "q"
         };
         for i in 0..ev.rhs.len() {
-            st!(b, "rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", source));
+            st!(p, "rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", source));
         }
         if nd > 0 && sp.mdd_diagonal {
             for (a, &k) in l.massive.iter().enumerate() {
-                st!(b, "rhs[{k}] *= mdd[{}];", a * nd + a);
+                st!(p, "rhs[{k}] *= mdd[{}];", a * nd + a);
             }
         } else if nd > 0 {
             let env = &l.mdd_envelope;
-            b.f64s("inv", "layout.mdd_envelope.inv_diag()", nd)
+            p.f64s("inv", "layout.mdd_envelope.inv_diag()", nd)
                 .f64s_mut("g", "ev.gathered", nd);
             for (a, &k) in l.massive.iter().enumerate() {
-                st!(b, "g[{a}] = rhs[{k}];");
+                st!(p, "g[{a}] = rhs[{k}];");
             }
             for i in 0..nd {
                 let mut e = format!("g[{i}]");
                 for k in env.first[i]..i {
                     let _ = write!(e, " - mdd[{}] * g[{k}]", i * nd + k);
                 }
-                st!(b, "g[{i}] = ({e}) * inv[{i}];");
+                st!(p, "g[{i}] = ({e}) * inv[{i}];");
             }
             for i in (0..nd).rev() {
                 let mut e = format!("g[{i}]");
                 for k in (i + 1..nd).filter(|&k| env.first[k] <= i) {
                     let _ = write!(e, " - mdd[{}] * g[{k}]", k * nd + i);
                 }
-                st!(b, "g[{i}] = ({e}) * inv[{i}];");
+                st!(p, "g[{i}] = ({e}) * inv[{i}];");
             }
             for (a, &k) in l.massive.iter().enumerate() {
-                st!(b, "rhs[{k}] = g[{a}];");
+                st!(p, "rhs[{k}] = g[{a}];");
             }
         }
         for &k in &l.massless {
-            st!(b, "rhs[{k}] = 0.0;");
+            st!(p, "rhs[{k}] = 0.0;");
         }
         for i in 0..l.n {
             let row = csr_row(&sp.n, i, "nval", "rhs");
             if modulated {
-                st!(b, "vdot[{i}] = ({row}) + c[{i}];");
+                st!(p, "vdot[{i}] = ({row}) + c[{i}];");
             } else {
-                st!(b, "vdot[{i}] = {row};");
+                st!(p, "vdot[{i}] = {row};");
             }
         }
-        b.close("true");
+        p
     }
 
     /// `c = P (−Ȧ v)` and `resid = Q − M c` (the terms of modulated constraints), with the
     /// interpreter's loops unrolled: every coordinate for every constraint whose `Ȧ v`
     /// is not zero.
-    fn constraint_rates(&self, b: &mut Body<'_>) {
+    fn constraint_rates(&self, p: &mut Part) {
         let (l, ev) = (self.layout, self.ev);
         let (n, m) = (l.n, l.pmat.cols);
-        b.f64s("rates", "ev.rates", ev.rates.len())
+        p.f64s("rates", "ev.rates", ev.rates.len())
             .f64s("v", "ev.v", ev.v.len())
             .f64s("pmat", "layout.pmat.data", l.pmat.data.len())
             .f64s("mval", "layout.sparse.mass.val", l.sparse.mass.val.len())
             .f64s_mut("c", "ev.c", ev.c.len())
             .f64s_mut("resid", "ev.resid", ev.resid.len());
         for i in 0..n {
-            st!(b, "c[{i}] = 0.0;");
+            st!(p, "c[{i}] = 0.0;");
         }
         for (q, con) in l.constraints.iter().enumerate() {
             let mut e = String::from("0.0");
             for k in l.row_start[con.row]..l.row_start[con.row + 1] {
                 let _ = write!(e, " + rates[{k}] * v[{}]", l.cols[k]);
             }
-            st!(b, "let adot_v = {e};\n    if adot_v != 0.0 {{");
+            st!(p, "let adot_v = {e};\n    if adot_v != 0.0 {{");
             for i in 0..n {
-                st!(b, "    c[{i}] -= pmat[{}] * adot_v;", i * m + q);
+                st!(p, "    c[{i}] -= pmat[{}] * adot_v;", i * m + q);
             }
-            b.line("}");
+            p.stmts.push("}".into());
         }
         for i in 0..n {
             let row = csr_row(&l.sparse.mass, i, "mval", "c");
-            st!(b, "resid[{i}] = q[{i}] - ({row});");
+            st!(p, "resid[{i}] = q[{i}] - ({row});");
         }
     }
 
-    fn constraint_forces(&self, w: &mut String) {
+    /// The constraint forces, and their largest change into `change` (declared by the
+    /// function around it).
+    fn constraint_forces(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
         let sp = &l.sparse;
-        let mut b = Self::open(w, "constraint_forces", "", "Option<f64>", "None");
-        b.f64s("mval", "layout.sparse.mass.val", sp.mass.val.len())
+        let mut p = Part::default();
+        p.f64s("mval", "layout.sparse.mass.val", sp.mass.val.len())
             .f64s("lval", "layout.sparse.lambda.val", sp.lambda.val.len())
             .f64s("vdot", "ev.vdot", ev.vdot.len())
             .f64s("q", "ev.q", ev.q.len())
@@ -368,41 +557,40 @@ impl Gen<'_> {
             .f64s_mut("lambda", "ev.lambda", ev.lambda.len());
         for &i in &l.plan.lambda_columns {
             st!(
-                b,
+                p,
                 "resid[{i}] = {} - q[{i}];",
                 csr_row(&sp.mass, i, "mval", "vdot")
             );
         }
-        b.line("let mut change: f64 = 0.0;");
         for k in 0..ev.lambda.len() {
-            st!(b, "let l = {};", csr_row(&sp.lambda, k, "lval", "resid"));
-            st!(b, "change = change.max((l - lambda[{k}]).abs());");
-            st!(b, "lambda[{k}] = l;");
+            st!(p, "let l = {};", csr_row(&sp.lambda, k, "lval", "resid"));
+            st!(p, "change = change.max((l - lambda[{k}]).abs());");
+            st!(p, "lambda[{k}] = l;");
         }
-        b.close("Some(change)");
+        p
     }
 
-    fn derivatives(&self, w: &mut String) {
+    fn derivatives(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
-        let mut b = Self::open(w, "derivatives", "", "bool", "false");
-        b.f64s("rhs", "ev.rhs", ev.rhs.len())
+        let mut p = Part::default();
+        p.f64s("rhs", "ev.rhs", ev.rhs.len())
             .f64s("flows", "ev.flows", ev.flows.len())
             .f64s_mut("dx", "ev.dx", ev.dx.len());
         let nd = l.massive.len();
         for (k, &j) in l.massive.iter().enumerate() {
-            st!(b, "dx[{k}] = rhs[{j}];");
+            st!(p, "dx[{k}] = rhs[{j}];");
         }
         for (k, &r) in l.plan.compliance_rows.iter().enumerate() {
-            st!(b, "dx[{}] = flows[{r}];", nd + k);
+            st!(p, "dx[{}] = flows[{r}];", nd + k);
         }
-        b.close("true");
+        p
     }
 
-    fn powers(&self, w: &mut String) {
+    fn powers(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
         let plan = &l.plan;
-        let mut b = Self::open(w, "powers", "", "bool", "false");
-        b.tuples(
+        let mut p = Part::default();
+        p.tuples(
             "preloads",
             "layout.plan.preloads",
             "(usize, usize, f64)",
@@ -421,18 +609,18 @@ impl Gen<'_> {
             for r in a + 1..end {
                 let _ = write!(e, " + efforts[{r}] * flows[{r}]");
             }
-            st!(b, "power[{i}] = {e};");
+            st!(p, "power[{i}] = {e};");
         }
         let mut preload = String::from("0.0");
         for (i, &(_, r, _)) in plan.preloads.iter().enumerate() {
             let _ = write!(preload, " + preloads[{i}].2 * flows[{r}]");
         }
-        st!(b, "let preload_power = {preload};");
-        for &(p, r) in &plan.effort_ports {
-            st!(b, "port_power[{p}] = inputs[{p}] * flows[{r}];");
+        st!(p, "let preload_power = {preload};");
+        for &(port, r) in &plan.effort_ports {
+            st!(p, "port_power[{port}] = inputs[{port}] * flows[{r}];");
         }
-        for &(p, q) in &plan.flow_ports {
-            st!(b, "port_power[{p}] = lambda[{q}] * inputs[{p}];");
+        for &(port, q) in &plan.flow_ports {
+            st!(p, "port_power[{port}] = lambda[{q}] * inputs[{port}];");
         }
         // `Iterator::sum` of f64 starts at −0.0, which adds nothing to any value.
         let source = if l.n == 0 {
@@ -443,15 +631,15 @@ impl Gen<'_> {
                 .collect::<Vec<_>>()
                 .join(" + ")
         };
-        st!(b, "let source: f64 = {source};");
-        b.line("ev.source_power = source - preload_power;");
-        b.close("true");
+        st!(p, "let source: f64 = {source};");
+        st!(p, "ev.source_power = source - preload_power;");
+        p
     }
 
-    fn inertia_powers(&self, w: &mut String) {
+    fn inertia_powers(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
-        let mut b = Self::open(w, "inertia_powers", "", "bool", "false");
-        b.tuples(
+        let mut p = Part::default();
+        p.tuples(
             "inertias",
             "layout.plan.inertias",
             "(usize, usize, f64)",
@@ -465,11 +653,11 @@ impl Gen<'_> {
         for (j, &(i, r, _)) in l.plan.inertias.iter().enumerate() {
             let a = layout_row(l, r, "vdot");
             st!(
-                b,
+                p,
                 "power[{i}] = (inertias[{j}].2 * ({a}) + 0.0) * flows[{r}];"
             );
         }
-        b.close("true");
+        p
     }
 
     fn stage_sums(&self, w: &mut String) {
@@ -478,17 +666,28 @@ impl Gen<'_> {
             w,
             "\nfn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [f64], weight: f64) -> bool {{"
         );
-        let mut b = Body { w, fail: "false" };
-        b.f64s("power", "ev.power", ev.power.len())
+        let mut p = Part::default();
+        p.f64s("power", "ev.power", ev.power.len())
             .f64s("port_power", "ev.port_power", ev.port_power.len())
             .f64s_mut("acc", "acc", ev.power.len())
             .f64s_mut("port_acc", "port_acc", ev.port_power.len());
         for &i in &l.plan.dissipators {
-            st!(b, "acc[{i}] += weight * power[{i}];");
+            st!(p, "acc[{i}] += weight * power[{i}];");
         }
-        for p in 0..ev.port_power.len() {
-            st!(b, "port_acc[{p}] += weight * port_power[{p}];");
+        for k in 0..ev.port_power.len() {
+            st!(p, "port_acc[{k}] += weight * port_power[{k}];");
         }
-        b.close("true");
+        for b in &p.binds {
+            let m = if b.mutable { "mut " } else { "" };
+            let _ = writeln!(
+                w,
+                "    let Ok({}) = <&{m}[{}; {}]>::try_from(&{m}{}[..]) else {{ return false; }};",
+                b.name, b.ty, b.len, b.expr
+            );
+        }
+        for s in &p.stmts {
+            let _ = writeln!(w, "    {s}");
+        }
+        let _ = writeln!(w, "    true\n}}");
     }
 }

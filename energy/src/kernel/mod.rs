@@ -56,6 +56,16 @@ pub struct Kernel {
     /// A stage's weighted dissipator and port powers added to the step's sums (element
     /// sums, port sums, weight).
     pub stage_sums: fn(&Layout, &Evaluator, &mut [f64], &mut [f64], f64) -> bool,
+    /// A whole evaluation's first call, before the model's laws: the state scattered,
+    /// the imposed flows, velocities, flows and linear laws, the model's rows and the
+    /// source forces cleared.
+    pub prepare: fn(&Layout, &mut Evaluator, &[f64]) -> bool,
+    /// After the model's laws: generalized forces (with the effort ports'),
+    /// accelerations and, if asked, the constraint forces; the largest change of those.
+    pub respond: fn(&Layout, &mut Evaluator, bool) -> Option<f64>,
+    /// The derivatives and, if asked (`powers`, `storage`), the dissipator, port,
+    /// source and inertia powers.
+    pub finish: fn(&Layout, &mut Evaluator, bool, bool) -> bool,
 }
 
 impl std::fmt::Debug for Kernel {
@@ -231,6 +241,8 @@ fn write_pattern(layout: &Layout, p: &mut impl Sink) {
     p.section(layout.massless.iter().copied());
     p.section(layout.constraints.iter().map(|c| c.row));
     p.section(plan.inertias.iter().flat_map(|&(i, r, _)| [i, r]));
+    p.section(plan.model_rows.iter().copied());
+    p.section(plan.flow_inputs.iter().flat_map(|&(q, i)| [q, i]));
 }
 
 fn triples(t: &[(u32, u32, u32)]) -> impl Iterator<Item = usize> + '_ {

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 mod massless;
 
+use crate::kernel::Kernel;
 use crate::layout::{Layout, Scratch};
 use crate::model::{Efforts, EnergyModel, Kinematics};
 use crate::structure::Law;
@@ -68,7 +69,7 @@ pub struct Evaluator {
     /// Generalized forces (elements, effort ports, sources).
     pub q: Vec<f64>,
     /// The generalized forces before the effort ports' (what the laws gave).
-    q_laws: Vec<f64>,
+    pub q_laws: Vec<f64>,
     /// The last evaluation's laws or own derivatives read a port input.
     pub(crate) input_read: bool,
     /// Source forces written by the model.
@@ -241,6 +242,13 @@ impl Evaluator {
     ) -> Result<(), EvalError> {
         let nd = layout.massive.len();
         let nc = layout.compliance_states.len();
+        if let Some(k) = layout.kernel.get() {
+            // Massless coordinates keep the interpreted Newton solve (over the compiled
+            // pieces); every other compiled layout runs whole compiled evaluations.
+            if layout.massless.is_empty() && (k.prepare)(layout, self, x) {
+                return self.evaluate_compiled(k, layout, model, t, x, want);
+            }
+        }
         if !layout
             .kernel
             .get()
@@ -273,18 +281,7 @@ impl Evaluator {
                 self.laws_at(layout, model, t, own)
             };
             if layout.has_modulated_rows {
-                let mut k = Kinematics {
-                    time: t,
-                    coefs: &mut [],
-                    rates: &mut self.rates,
-                    row_start: &layout.row_start,
-                    elem_row0: &layout.elem_row0,
-                    realization_row0: &layout.realization_row0,
-                    own,
-                    velocities: &self.v,
-                    changed: false,
-                };
-                model.kinematic_rates(&mut k);
+                self.kinematic_rates(layout, model, t, own);
             }
             self.accelerations(layout);
             let need_lambda = (read && reads_constraints) || want.constraint_forces || want.powers;
@@ -315,6 +312,90 @@ impl Evaluator {
         Ok(())
     }
 
+    /// [`Evaluator::evaluate`] by a kernel whose `prepare` has run: the model's laws
+    /// between its `respond` calls (iterated like the interpreter's when a law reads a
+    /// constraint force), then its `finish`. The same operations in the same order as
+    /// the interpreter (the kinematic rates are set before the forces are gathered,
+    /// which do not read them).
+    fn evaluate_compiled<M: EnergyModel + ?Sized>(
+        &mut self,
+        k: &Kernel,
+        layout: &Layout,
+        model: &M,
+        t: f64,
+        x: &[f64],
+        want: Want,
+    ) -> Result<(), EvalError> {
+        let nd = layout.massive.len();
+        let nc = layout.compliance_states.len();
+        let own = &x[nd + nc..];
+        self.input_read = false;
+        let reads_constraints = layout.plan.reads_constraints;
+        let mut converged = !reads_constraints;
+        let mut iterations = 0;
+        loop {
+            if iterations > 0 {
+                self.clear_laws(layout);
+            }
+            let (read, input_read) = {
+                let mut ctx = self.context(layout, t, own);
+                model.efforts(&mut ctx);
+                (ctx.constraint_read, ctx.input_read.get())
+            };
+            self.input_read |= input_read;
+            if layout.has_modulated_rows {
+                self.kinematic_rates(layout, model, t, own);
+            }
+            let need_lambda = (read && reads_constraints) || want.constraint_forces || want.powers;
+            let lambda = need_lambda && !layout.constraints.is_empty();
+            let change = match (k.respond)(layout, self, lambda) {
+                Some(change) => change,
+                // Not for a layout whose `prepare` ran; the interpreter's pieces then.
+                None => {
+                    self.gather_forces(layout);
+                    if !layout.plan.effort_ports.is_empty() {
+                        self.q_laws.copy_from_slice(&self.q);
+                        self.add_effort_ports(layout);
+                    }
+                    self.accelerations(layout);
+                    if lambda {
+                        self.constraint_forces(layout)
+                    } else {
+                        0.0
+                    }
+                }
+            };
+            if !lambda || !read || !reads_constraints {
+                break;
+            }
+            let scale = self.lambda.iter().fold(1.0f64, |s, l| s.max(l.abs()));
+            if change <= 1e-10 * scale {
+                converged = true;
+                break;
+            }
+            iterations += 1;
+            if iterations >= LAMBDA_ITERATIONS {
+                break;
+            }
+        }
+        if reads_constraints && !converged && iterations >= LAMBDA_ITERATIONS {
+            return Err(EvalError::ConstraintForces(format!(
+                "the constraint forces read by the laws (normal loads, rigid shaft torques) did not settle in {LAMBDA_ITERATIONS} iterations at t = {t} s"
+            )));
+        }
+        if !(k.finish)(layout, self, want.powers, want.storage) {
+            self.derivatives_and_powers(layout, model, t, x, want);
+            return Ok(());
+        }
+        if layout.n_own > 0 {
+            self.own_derivatives(layout, model, t, x);
+        }
+        if want.powers && want.storage {
+            self.compliance_powers(layout);
+        }
+        Ok(())
+    }
+
     /// The state derivative (massive rates, compliance flows, own derivatives) and, if
     /// wanted, the powers, from the accelerations and forces just computed.
     fn derivatives_and_powers<M: EnergyModel + ?Sized>(
@@ -326,7 +407,6 @@ impl Evaluator {
         want: Want,
     ) {
         let nd = layout.massive.len();
-        let nc = layout.compliance_states.len();
         if !layout
             .kernel
             .get()
@@ -341,20 +421,54 @@ impl Evaluator {
             }
         }
         if layout.n_own > 0 {
-            let own = &x[nd + nc..];
-            let mut dz = std::mem::take(&mut self.own_dz);
-            let input_read = {
-                let ctx = self.context(layout, t, own);
-                model.own_derivatives(&ctx, &mut dz);
-                ctx.input_read.get()
-            };
-            self.input_read |= input_read;
-            self.dx[nd + nc..].copy_from_slice(&dz);
-            self.own_dz = dz;
+            self.own_derivatives(layout, model, t, x);
         }
         if want.powers {
             self.powers(layout, want.storage);
         }
+    }
+
+    /// The model's own states' derivatives into `dx`.
+    fn own_derivatives<M: EnergyModel + ?Sized>(
+        &mut self,
+        layout: &Layout,
+        model: &M,
+        t: f64,
+        x: &[f64],
+    ) {
+        let at = layout.massive.len() + layout.compliance_states.len();
+        let own = &x[at..];
+        let mut dz = std::mem::take(&mut self.own_dz);
+        let input_read = {
+            let ctx = self.context(layout, t, own);
+            model.own_derivatives(&ctx, &mut dz);
+            ctx.input_read.get()
+        };
+        self.input_read |= input_read;
+        self.dx[at..].copy_from_slice(&dz);
+        self.own_dz = dz;
+    }
+
+    /// The model's `Ȧ` of the modulated rows at the current velocities.
+    fn kinematic_rates<M: EnergyModel + ?Sized>(
+        &mut self,
+        layout: &Layout,
+        model: &M,
+        t: f64,
+        own: &[f64],
+    ) {
+        let mut k = Kinematics {
+            time: t,
+            coefs: &mut [],
+            rates: &mut self.rates,
+            row_start: &layout.row_start,
+            elem_row0: &layout.elem_row0,
+            realization_row0: &layout.realization_row0,
+            own,
+            velocities: &self.v,
+            changed: false,
+        };
+        model.kinematic_rates(&mut k);
     }
 
     fn context<'a>(&'a mut self, layout: &'a Layout, t: f64, own: &'a [f64]) -> Efforts<'a> {
@@ -446,11 +560,7 @@ impl Evaluator {
         own: &[f64],
     ) -> bool {
         let plan = &layout.plan;
-        let efforts = &mut self.efforts[..];
-        for &r in &plan.model_rows {
-            efforts[r] = 0.0;
-        }
-        self.forces.iter_mut().for_each(|f| *f = 0.0);
+        self.clear_laws(layout);
         let (read, input_read) = {
             let mut ctx = self.context(layout, t, own);
             model.efforts(&mut ctx);
@@ -470,6 +580,15 @@ impl Evaluator {
             self.add_effort_ports(layout);
         }
         read
+    }
+
+    /// Clears the model's rows and the source forces before the model's laws.
+    fn clear_laws(&mut self, layout: &Layout) {
+        let efforts = &mut self.efforts[..];
+        for &r in &layout.plan.model_rows {
+            efforts[r] = 0.0;
+        }
+        self.forces.iter_mut().for_each(|f| *f = 0.0);
     }
 
     /// `Q = F − Σ Jᵀ e` from the source forces and every kept element's efforts.
@@ -701,14 +820,7 @@ impl Evaluator {
             self.inertia_powers(layout);
         }
         if storage {
-            for &e in &layout.compliance_states {
-                let r = layout.elem_row0[e];
-                let preload = match layout.laws[e] {
-                    Law::Spring { preload, .. } | Law::Model { preload } => preload,
-                    _ => 0.0,
-                };
-                self.power[e] = (self.efforts[r] - preload) * self.flows[r];
-            }
+            self.compliance_powers(layout);
         }
         // The dissipators', ports' and sources': compiled, or interpreted here.
         if layout
@@ -736,6 +848,18 @@ impl Evaluator {
         // Power of the model's source forces, less the preloads they hold up.
         let source: f64 = self.forces.iter().zip(&self.v).map(|(f, v)| f * v).sum();
         self.source_power = source - preload_power;
+    }
+
+    /// Every kept compliance's power `(e − preload) f`.
+    fn compliance_powers(&mut self, layout: &Layout) {
+        for &e in &layout.compliance_states {
+            let r = layout.elem_row0[e];
+            let preload = match layout.laws[e] {
+                Law::Spring { preload, .. } | Law::Model { preload } => preload,
+                _ => 0.0,
+            };
+            self.power[e] = (self.efforts[r] - preload) * self.flows[r];
+        }
     }
 
     /// Every kept inertia's power `(m a + transport) f`.

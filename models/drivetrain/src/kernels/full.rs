@@ -43,7 +43,8 @@ pub static FULL: Kernel = Kernel {
         12, 13, 14, 13, 14, 15, 14, 15, 16, 23, 24, 25, 24, 25, 26, 25,
         26, 27, 26, 27, 28, 39, 0, 0, 0, 0, 1, 1, 4, 0, 2, 3,
         4, 10, 11, 12, 13, 14, 23, 24, 25, 26, 13, 0, 29, 30, 2, 1,
-        2, 5, 6, 6, 7, 15, 16, 16, 17, 17, 18, 18, 19, 14,
+        2, 5, 6, 6, 7, 15, 16, 16, 17, 17, 18, 18, 19, 14, 0, 1,
+        3, 4, 5, 14, 15, 7, 0, 0, 1, 1, 4,
     ],
     scatter,
     flows,
@@ -54,6 +55,9 @@ pub static FULL: Kernel = Kernel {
     powers,
     inertia_powers,
     stage_sums,
+    prepare,
+    respond,
+    finish,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -205,9 +209,9 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 2]>::try_from(&mut ev.lambda[..]) else { return None; };
+    let mut change: f64 = 0.0;
     resid[0] = 0.0 - q[0];
     resid[8] = 0.0 - q[8];
-    let mut change: f64 = 0.0;
     let l = 0.0 + lval[0] * resid[0];
     change = change.max((l - lambda[0]).abs());
     lambda[0] = l;
@@ -305,5 +309,232 @@ fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [
     acc[26] += weight * power[26];
     port_acc[0] += weight * port_power[0];
     port_acc[1] += weight * port_power[1];
+    true
+}
+
+fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
+    let Ok(x) = <&[f64; 14]>::try_from(&x[..]) else { return false; };
+    let Ok(wv) = <&mut [f64; 7]>::try_from(&mut ev.w[..]) else { return false; };
+    let Ok(delta) = <&mut [f64; 27]>::try_from(&mut ev.delta[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 2]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(b) = <&mut [f64; 2]>::try_from(&mut ev.b[..]) else { return false; };
+    let Ok(nval) = <&[f64; 7]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(pval) = <&[f64; 2]>::try_from(&layout.sparse.p.val[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(springs) = <&[(usize, usize, f64, f64); 7]>::try_from(&layout.plan.springs[..]) else { return false; };
+    let Ok(dampers) = <&[(usize, f64); 7]>::try_from(&layout.plan.dampers[..]) else { return false; };
+    let Ok(scale) = <&[f64; 31]>::try_from(&ev.row_scale[..]) else { return false; };
+    let Ok(v) = <&mut [f64; 9]>::try_from(&mut ev.v[..]) else { return false; };
+    let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
+    let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
+    let Ok(forces) = <&mut [f64; 9]>::try_from(&mut ev.forces[..]) else { return false; };
+    wv[0] = x[0];
+    wv[1] = x[1];
+    wv[2] = x[2];
+    wv[3] = x[3];
+    wv[4] = x[4];
+    wv[5] = x[5];
+    wv[6] = x[6];
+    delta[7] = x[7];
+    delta[8] = x[8];
+    delta[9] = x[9];
+    delta[19] = x[10];
+    delta[20] = x[11];
+    delta[21] = x[12];
+    delta[22] = x[13];
+    b[0] = inputs[0];
+    b[1] = inputs[1];
+    v[0] = 0.0;
+    v[1] = 0.0 + nval[0] * wv[0];
+    v[2] = 0.0 + nval[1] * wv[1];
+    v[3] = 0.0 + nval[2] * wv[2];
+    v[4] = 0.0 + nval[3] * wv[3];
+    v[5] = 0.0 + nval[4] * wv[4];
+    v[6] = 0.0 + nval[5] * wv[5];
+    v[7] = 0.0 + nval[6] * wv[6];
+    v[8] = 0.0;
+    v[0] += 0.0 + pval[0] * b[0];
+    v[8] += 0.0 + pval[1] * b[1];
+    flows[0] = coefs[0] * v[0];
+    flows[1] = coefs[1] * v[1];
+    flows[2] = coefs[2] * v[1];
+    flows[3] = coefs[3] * v[3];
+    flows[4] = coefs[4] * v[0];
+    flows[5] = coefs[5] * v[2];
+    flows[6] = coefs[6] * v[2];
+    flows[7] = coefs[7] * v[3];
+    flows[14] = coefs[20] * v[7];
+    flows[15] = coefs[21] * v[7];
+    flows[16] = coefs[22] * v[7];
+    flows[17] = coefs[23] * v[4];
+    flows[18] = coefs[24] * v[5];
+    flows[19] = coefs[25] * v[6];
+    flows[29] = coefs[44] * v[0];
+    flows[30] = coefs[45] * v[8];
+    flows[8] = coefs[8] * v[1] + coefs[9] * v[2];
+    flows[9] = coefs[10] * v[2] + coefs[11] * v[3];
+    flows[10] = coefs[12] * v[3] + coefs[13] * v[4];
+    flows[11] = coefs[14] * v[1] + coefs[15] * v[2];
+    flows[12] = coefs[16] * v[2] + coefs[17] * v[3];
+    flows[13] = coefs[18] * v[3] + coefs[19] * v[4];
+    flows[20] = coefs[26] * v[4] + coefs[27] * v[5];
+    flows[21] = coefs[28] * v[5] + coefs[29] * v[6];
+    flows[22] = coefs[30] * v[6] + coefs[31] * v[7];
+    flows[23] = coefs[32] * v[7] + coefs[33] * v[8];
+    flows[24] = coefs[34] * v[4] + coefs[35] * v[5];
+    flows[25] = coefs[36] * v[5] + coefs[37] * v[6];
+    flows[26] = coefs[38] * v[6] + coefs[39] * v[7];
+    flows[27] = coefs[40] * v[7] + coefs[41] * v[8];
+    efforts[8] = springs[0].3 + springs[0].2 * delta[7];
+    efforts[9] = springs[1].3 + springs[1].2 * delta[8];
+    efforts[10] = springs[2].3 + springs[2].2 * delta[9];
+    efforts[20] = springs[3].3 + springs[3].2 * delta[19];
+    efforts[21] = springs[4].3 + springs[4].2 * delta[20];
+    efforts[22] = springs[5].3 + springs[5].2 * delta[21];
+    efforts[23] = springs[6].3 + springs[6].2 * delta[22];
+    efforts[11] = dampers[0].1 * scale[11] * flows[11];
+    efforts[12] = dampers[1].1 * scale[12] * flows[12];
+    efforts[13] = dampers[2].1 * scale[13] * flows[13];
+    efforts[24] = dampers[3].1 * scale[24] * flows[24];
+    efforts[25] = dampers[4].1 * scale[25] * flows[25];
+    efforts[26] = dampers[5].1 * scale[26] * flows[26];
+    efforts[27] = dampers[6].1 * scale[27] * flows[27];
+    efforts[0] = 0.0;
+    efforts[1] = 0.0;
+    efforts[3] = 0.0;
+    efforts[4] = 0.0;
+    efforts[5] = 0.0;
+    efforts[14] = 0.0;
+    efforts[15] = 0.0;
+    forces[0] = 0.0;
+    forces[1] = 0.0;
+    forces[2] = 0.0;
+    forces[3] = 0.0;
+    forces[4] = 0.0;
+    forces[5] = 0.0;
+    forces[6] = 0.0;
+    forces[7] = 0.0;
+    forces[8] = 0.0;
+    true
+}
+
+fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Option<f64> {
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return None; };
+    let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return None; };
+    let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return None; };
+    let Ok(q) = <&mut [f64; 9]>::try_from(&mut ev.q[..]) else { return None; };
+    let Ok(ntval) = <&[f64; 7]>::try_from(&layout.sparse.nt.val[..]) else { return None; };
+    let Ok(nval) = <&[f64; 7]>::try_from(&layout.sparse.n.val[..]) else { return None; };
+    let Ok(mdd) = <&[f64; 49]>::try_from(&layout.mdd.data[..]) else { return None; };
+    let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return None; };
+    let Ok(vdot) = <&mut [f64; 9]>::try_from(&mut ev.vdot[..]) else { return None; };
+    let Ok(mval) = <&[f64; 7]>::try_from(&layout.sparse.mass.val[..]) else { return None; };
+    let Ok(lval) = <&[f64; 2]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
+    let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
+    let Ok(lambda) = <&mut [f64; 2]>::try_from(&mut ev.lambda[..]) else { return None; };
+    q[0] = forces[0] - coefs[0] * efforts[0] - coefs[4] * efforts[4];
+    q[1] = forces[1] - coefs[1] * efforts[1] - coefs[8] * efforts[8] - coefs[14] * efforts[11];
+    q[2] = forces[2] - coefs[5] * efforts[5] - coefs[9] * efforts[8] - coefs[10] * efforts[9] - coefs[15] * efforts[11] - coefs[16] * efforts[12];
+    q[3] = forces[3] - coefs[3] * efforts[3] - coefs[11] * efforts[9] - coefs[12] * efforts[10] - coefs[17] * efforts[12] - coefs[18] * efforts[13];
+    q[4] = forces[4] - coefs[13] * efforts[10] - coefs[19] * efforts[13] - coefs[26] * efforts[20] - coefs[34] * efforts[24];
+    q[5] = forces[5] - coefs[27] * efforts[20] - coefs[28] * efforts[21] - coefs[35] * efforts[24] - coefs[36] * efforts[25];
+    q[6] = forces[6] - coefs[29] * efforts[21] - coefs[30] * efforts[22] - coefs[37] * efforts[25] - coefs[38] * efforts[26];
+    q[7] = forces[7] - coefs[20] * efforts[14] - coefs[21] * efforts[15] - coefs[31] * efforts[22] - coefs[32] * efforts[23] - coefs[39] * efforts[26] - coefs[40] * efforts[27];
+    q[8] = forces[8] - coefs[33] * efforts[23] - coefs[41] * efforts[27];
+    rhs[0] = 0.0 + ntval[0] * q[1];
+    rhs[1] = 0.0 + ntval[1] * q[2];
+    rhs[2] = 0.0 + ntval[2] * q[3];
+    rhs[3] = 0.0 + ntval[3] * q[4];
+    rhs[4] = 0.0 + ntval[4] * q[5];
+    rhs[5] = 0.0 + ntval[5] * q[6];
+    rhs[6] = 0.0 + ntval[6] * q[7];
+    rhs[0] *= mdd[0];
+    rhs[1] *= mdd[8];
+    rhs[2] *= mdd[16];
+    rhs[3] *= mdd[24];
+    rhs[4] *= mdd[32];
+    rhs[5] *= mdd[40];
+    rhs[6] *= mdd[48];
+    vdot[0] = 0.0;
+    vdot[1] = 0.0 + nval[0] * rhs[0];
+    vdot[2] = 0.0 + nval[1] * rhs[1];
+    vdot[3] = 0.0 + nval[2] * rhs[2];
+    vdot[4] = 0.0 + nval[3] * rhs[3];
+    vdot[5] = 0.0 + nval[4] * rhs[4];
+    vdot[6] = 0.0 + nval[5] * rhs[5];
+    vdot[7] = 0.0 + nval[6] * rhs[6];
+    vdot[8] = 0.0;
+    let mut change: f64 = 0.0;
+    if constraint_forces {
+        resid[0] = 0.0 - q[0];
+        resid[8] = 0.0 - q[8];
+        let l = 0.0 + lval[0] * resid[0];
+        change = change.max((l - lambda[0]).abs());
+        lambda[0] = l;
+        let l = 0.0 + lval[1] * resid[8];
+        change = change.max((l - lambda[1]).abs());
+        lambda[1] = l;
+    }
+    Some(change)
+}
+
+fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> bool {
+    let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 14]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 7]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    let Ok(preloads) = <&[(usize, usize, f64); 0]>::try_from(&layout.plan.preloads[..]) else { return false; };
+    let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 2]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(lambda) = <&[f64; 2]>::try_from(&ev.lambda[..]) else { return false; };
+    let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
+    let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    dx[0] = rhs[0];
+    dx[1] = rhs[1];
+    dx[2] = rhs[2];
+    dx[3] = rhs[3];
+    dx[4] = rhs[4];
+    dx[5] = rhs[5];
+    dx[6] = rhs[6];
+    dx[7] = flows[8];
+    dx[8] = flows[9];
+    dx[9] = flows[10];
+    dx[10] = flows[20];
+    dx[11] = flows[21];
+    dx[12] = flows[22];
+    dx[13] = flows[23];
+    if powers && storage {
+        power[1] = (inertias[0].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
+        power[5] = (inertias[1].2 * (0.0 + coefs[6] * vdot[2]) + 0.0) * flows[6];
+        power[6] = (inertias[2].2 * (0.0 + coefs[7] * vdot[3]) + 0.0) * flows[7];
+        power[15] = (inertias[3].2 * (0.0 + coefs[22] * vdot[7]) + 0.0) * flows[16];
+        power[16] = (inertias[4].2 * (0.0 + coefs[23] * vdot[4]) + 0.0) * flows[17];
+        power[17] = (inertias[5].2 * (0.0 + coefs[24] * vdot[5]) + 0.0) * flows[18];
+        power[18] = (inertias[6].2 * (0.0 + coefs[25] * vdot[6]) + 0.0) * flows[19];
+    }
+    if powers {
+        power[0] = efforts[0] * flows[0] + efforts[1] * flows[1];
+        power[2] = efforts[3] * flows[3];
+        power[3] = efforts[4] * flows[4];
+        power[4] = efforts[5] * flows[5];
+        power[10] = efforts[11] * flows[11];
+        power[11] = efforts[12] * flows[12];
+        power[12] = efforts[13] * flows[13];
+        power[13] = efforts[14] * flows[14];
+        power[14] = efforts[15] * flows[15];
+        power[23] = efforts[24] * flows[24];
+        power[24] = efforts[25] * flows[25];
+        power[25] = efforts[26] * flows[26];
+        power[26] = efforts[27] * flows[27];
+        let preload_power = 0.0;
+        port_power[0] = lambda[0] * inputs[0];
+        port_power[1] = lambda[1] * inputs[1];
+        let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
+        ev.source_power = source - preload_power;
+    }
     true
 }

@@ -39,7 +39,7 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
         4, 5, 6, 7, 8, 9, 0, 0, 2, 2, 3, 4, 3, 4, 5, 4,
         5, 6, 13, 14, 15, 14, 15, 16, 18, 0, 0, 0, 0, 1, 1, 4,
         0, 2, 3, 4, 13, 14, 6, 0, 29, 30, 8, 9, 10, 20, 21, 22,
-        23, 9, 0,
+        23, 9, 0, 0, 1, 3, 4, 5, 14, 15, 7, 0, 0, 1, 1, 4,
     ],
     scatter,
     flows,
@@ -50,6 +50,9 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
     powers,
     inertia_powers,
     stage_sums,
+    prepare,
+    respond,
+    finish,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -298,6 +301,7 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 9]>::try_from(&mut ev.lambda[..]) else { return None; };
+    let mut change: f64 = 0.0;
     resid[0] = 0.0 - q[0];
     resid[1] = 0.0 - q[1];
     resid[2] = 0.0 - q[2];
@@ -307,7 +311,6 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     resid[6] = 0.0 - q[6];
     resid[7] = 0.0 - q[7];
     resid[8] = 0.0 - q[8];
-    let mut change: f64 = 0.0;
     let l = 0.0 + lval[0] * resid[0];
     change = change.max((l - lambda[0]).abs());
     lambda[0] = l;
@@ -391,5 +394,325 @@ fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [
     acc[14] += weight * power[14];
     port_acc[0] += weight * port_power[0];
     port_acc[1] += weight * port_power[1];
+    true
+}
+
+fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
+    let Ok(x) = <&[f64; 0]>::try_from(&x[..]) else { return false; };
+    let Ok(wv) = <&mut [f64; 0]>::try_from(&mut ev.w[..]) else { return false; };
+    let Ok(delta) = <&mut [f64; 27]>::try_from(&mut ev.delta[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 2]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(b) = <&mut [f64; 9]>::try_from(&mut ev.b[..]) else { return false; };
+    let Ok(nval) = <&[f64; 0]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(pval) = <&[f64; 52]>::try_from(&layout.sparse.p.val[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(springs) = <&[(usize, usize, f64, f64); 0]>::try_from(&layout.plan.springs[..]) else { return false; };
+    let Ok(dampers) = <&[(usize, f64); 0]>::try_from(&layout.plan.dampers[..]) else { return false; };
+    let Ok(scale) = <&[f64; 31]>::try_from(&ev.row_scale[..]) else { return false; };
+    let Ok(v) = <&mut [f64; 9]>::try_from(&mut ev.v[..]) else { return false; };
+    let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
+    let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
+    let Ok(forces) = <&mut [f64; 9]>::try_from(&mut ev.forces[..]) else { return false; };
+    b[0] = inputs[0];
+    b[1] = inputs[1];
+    v[0] = 0.0;
+    v[1] = 0.0;
+    v[2] = 0.0;
+    v[3] = 0.0;
+    v[4] = 0.0;
+    v[5] = 0.0;
+    v[6] = 0.0;
+    v[7] = 0.0;
+    v[8] = 0.0;
+    v[0] += 0.0 + pval[0] * b[0];
+    v[1] += 0.0 + pval[1] * b[1] + pval[2] * b[2] + pval[3] * b[3] + pval[4] * b[4] + pval[5] * b[5] + pval[6] * b[6] + pval[7] * b[7] + pval[8] * b[8];
+    v[2] += 0.0 + pval[9] * b[1] + pval[10] * b[3] + pval[11] * b[4] + pval[12] * b[5] + pval[13] * b[6] + pval[14] * b[7] + pval[15] * b[8];
+    v[3] += 0.0 + pval[16] * b[1] + pval[17] * b[3] + pval[18] * b[4] + pval[19] * b[5] + pval[20] * b[6] + pval[21] * b[7] + pval[22] * b[8];
+    v[4] += 0.0 + pval[23] * b[1] + pval[24] * b[3] + pval[25] * b[4] + pval[26] * b[5] + pval[27] * b[6] + pval[28] * b[7] + pval[29] * b[8];
+    v[5] += 0.0 + pval[30] * b[1] + pval[31] * b[3] + pval[32] * b[4] + pval[33] * b[5] + pval[34] * b[6] + pval[35] * b[7] + pval[36] * b[8];
+    v[6] += 0.0 + pval[37] * b[1] + pval[38] * b[3] + pval[39] * b[4] + pval[40] * b[5] + pval[41] * b[6] + pval[42] * b[7] + pval[43] * b[8];
+    v[7] += 0.0 + pval[44] * b[1] + pval[45] * b[3] + pval[46] * b[4] + pval[47] * b[5] + pval[48] * b[6] + pval[49] * b[7] + pval[50] * b[8];
+    v[8] += 0.0 + pval[51] * b[1];
+    flows[0] = coefs[0] * v[0];
+    flows[1] = coefs[1] * v[1];
+    flows[2] = coefs[2] * v[1];
+    flows[3] = coefs[3] * v[3];
+    flows[4] = coefs[4] * v[0];
+    flows[5] = coefs[5] * v[2];
+    flows[6] = coefs[6] * v[2];
+    flows[7] = coefs[7] * v[3];
+    flows[14] = coefs[20] * v[7];
+    flows[15] = coefs[21] * v[7];
+    flows[16] = coefs[22] * v[7];
+    flows[17] = coefs[23] * v[4];
+    flows[18] = coefs[24] * v[5];
+    flows[19] = coefs[25] * v[6];
+    flows[29] = coefs[44] * v[0];
+    flows[30] = coefs[45] * v[8];
+    flows[8] = coefs[8] * v[1] + coefs[9] * v[2];
+    flows[9] = coefs[10] * v[2] + coefs[11] * v[3];
+    flows[10] = coefs[12] * v[3] + coefs[13] * v[4];
+    flows[11] = coefs[14] * v[1] + coefs[15] * v[2];
+    flows[12] = coefs[16] * v[2] + coefs[17] * v[3];
+    flows[13] = coefs[18] * v[3] + coefs[19] * v[4];
+    flows[20] = coefs[26] * v[4] + coefs[27] * v[5];
+    flows[21] = coefs[28] * v[5] + coefs[29] * v[6];
+    flows[22] = coefs[30] * v[6] + coefs[31] * v[7];
+    flows[23] = coefs[32] * v[7] + coefs[33] * v[8];
+    flows[24] = coefs[34] * v[4] + coefs[35] * v[5];
+    flows[25] = coefs[36] * v[5] + coefs[37] * v[6];
+    flows[26] = coefs[38] * v[6] + coefs[39] * v[7];
+    flows[27] = coefs[40] * v[7] + coefs[41] * v[8];
+    efforts[0] = 0.0;
+    efforts[1] = 0.0;
+    efforts[3] = 0.0;
+    efforts[4] = 0.0;
+    efforts[5] = 0.0;
+    efforts[14] = 0.0;
+    efforts[15] = 0.0;
+    forces[0] = 0.0;
+    forces[1] = 0.0;
+    forces[2] = 0.0;
+    forces[3] = 0.0;
+    forces[4] = 0.0;
+    forces[5] = 0.0;
+    forces[6] = 0.0;
+    forces[7] = 0.0;
+    forces[8] = 0.0;
+    true
+}
+
+fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Option<f64> {
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return None; };
+    let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return None; };
+    let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return None; };
+    let Ok(q) = <&mut [f64; 9]>::try_from(&mut ev.q[..]) else { return None; };
+    let Ok(ntval) = <&[f64; 0]>::try_from(&layout.sparse.nt.val[..]) else { return None; };
+    let Ok(nval) = <&[f64; 0]>::try_from(&layout.sparse.n.val[..]) else { return None; };
+    let Ok(mdd) = <&[f64; 0]>::try_from(&layout.mdd.data[..]) else { return None; };
+    let Ok(rhs) = <&mut [f64; 0]>::try_from(&mut ev.rhs[..]) else { return None; };
+    let Ok(vdot) = <&mut [f64; 9]>::try_from(&mut ev.vdot[..]) else { return None; };
+    let Ok(rates) = <&[f64; 46]>::try_from(&ev.rates[..]) else { return None; };
+    let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return None; };
+    let Ok(pmat) = <&[f64; 81]>::try_from(&layout.pmat.data[..]) else { return None; };
+    let Ok(mval) = <&[f64; 0]>::try_from(&layout.sparse.mass.val[..]) else { return None; };
+    let Ok(c) = <&mut [f64; 9]>::try_from(&mut ev.c[..]) else { return None; };
+    let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
+    let Ok(lval) = <&[f64; 52]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
+    let Ok(lambda) = <&mut [f64; 9]>::try_from(&mut ev.lambda[..]) else { return None; };
+    q[0] = forces[0] - coefs[0] * efforts[0] - coefs[4] * efforts[4];
+    q[1] = forces[1] - coefs[1] * efforts[1];
+    q[2] = forces[2] - coefs[5] * efforts[5];
+    q[3] = forces[3] - coefs[3] * efforts[3];
+    q[4] = forces[4];
+    q[5] = forces[5];
+    q[6] = forces[6];
+    q[7] = forces[7] - coefs[20] * efforts[14] - coefs[21] * efforts[15];
+    q[8] = forces[8];
+    c[0] = 0.0;
+    c[1] = 0.0;
+    c[2] = 0.0;
+    c[3] = 0.0;
+    c[4] = 0.0;
+    c[5] = 0.0;
+    c[6] = 0.0;
+    c[7] = 0.0;
+    c[8] = 0.0;
+    let adot_v = 0.0 + rates[44] * v[0];
+    if adot_v != 0.0 {
+        c[0] -= pmat[0] * adot_v;
+        c[1] -= pmat[9] * adot_v;
+        c[2] -= pmat[18] * adot_v;
+        c[3] -= pmat[27] * adot_v;
+        c[4] -= pmat[36] * adot_v;
+        c[5] -= pmat[45] * adot_v;
+        c[6] -= pmat[54] * adot_v;
+        c[7] -= pmat[63] * adot_v;
+        c[8] -= pmat[72] * adot_v;
+    }
+    let adot_v = 0.0 + rates[45] * v[8];
+    if adot_v != 0.0 {
+        c[0] -= pmat[1] * adot_v;
+        c[1] -= pmat[10] * adot_v;
+        c[2] -= pmat[19] * adot_v;
+        c[3] -= pmat[28] * adot_v;
+        c[4] -= pmat[37] * adot_v;
+        c[5] -= pmat[46] * adot_v;
+        c[6] -= pmat[55] * adot_v;
+        c[7] -= pmat[64] * adot_v;
+        c[8] -= pmat[73] * adot_v;
+    }
+    let adot_v = 0.0 + rates[8] * v[1] + rates[9] * v[2];
+    if adot_v != 0.0 {
+        c[0] -= pmat[2] * adot_v;
+        c[1] -= pmat[11] * adot_v;
+        c[2] -= pmat[20] * adot_v;
+        c[3] -= pmat[29] * adot_v;
+        c[4] -= pmat[38] * adot_v;
+        c[5] -= pmat[47] * adot_v;
+        c[6] -= pmat[56] * adot_v;
+        c[7] -= pmat[65] * adot_v;
+        c[8] -= pmat[74] * adot_v;
+    }
+    let adot_v = 0.0 + rates[10] * v[2] + rates[11] * v[3];
+    if adot_v != 0.0 {
+        c[0] -= pmat[3] * adot_v;
+        c[1] -= pmat[12] * adot_v;
+        c[2] -= pmat[21] * adot_v;
+        c[3] -= pmat[30] * adot_v;
+        c[4] -= pmat[39] * adot_v;
+        c[5] -= pmat[48] * adot_v;
+        c[6] -= pmat[57] * adot_v;
+        c[7] -= pmat[66] * adot_v;
+        c[8] -= pmat[75] * adot_v;
+    }
+    let adot_v = 0.0 + rates[12] * v[3] + rates[13] * v[4];
+    if adot_v != 0.0 {
+        c[0] -= pmat[4] * adot_v;
+        c[1] -= pmat[13] * adot_v;
+        c[2] -= pmat[22] * adot_v;
+        c[3] -= pmat[31] * adot_v;
+        c[4] -= pmat[40] * adot_v;
+        c[5] -= pmat[49] * adot_v;
+        c[6] -= pmat[58] * adot_v;
+        c[7] -= pmat[67] * adot_v;
+        c[8] -= pmat[76] * adot_v;
+    }
+    let adot_v = 0.0 + rates[26] * v[4] + rates[27] * v[5];
+    if adot_v != 0.0 {
+        c[0] -= pmat[5] * adot_v;
+        c[1] -= pmat[14] * adot_v;
+        c[2] -= pmat[23] * adot_v;
+        c[3] -= pmat[32] * adot_v;
+        c[4] -= pmat[41] * adot_v;
+        c[5] -= pmat[50] * adot_v;
+        c[6] -= pmat[59] * adot_v;
+        c[7] -= pmat[68] * adot_v;
+        c[8] -= pmat[77] * adot_v;
+    }
+    let adot_v = 0.0 + rates[28] * v[5] + rates[29] * v[6];
+    if adot_v != 0.0 {
+        c[0] -= pmat[6] * adot_v;
+        c[1] -= pmat[15] * adot_v;
+        c[2] -= pmat[24] * adot_v;
+        c[3] -= pmat[33] * adot_v;
+        c[4] -= pmat[42] * adot_v;
+        c[5] -= pmat[51] * adot_v;
+        c[6] -= pmat[60] * adot_v;
+        c[7] -= pmat[69] * adot_v;
+        c[8] -= pmat[78] * adot_v;
+    }
+    let adot_v = 0.0 + rates[30] * v[6] + rates[31] * v[7];
+    if adot_v != 0.0 {
+        c[0] -= pmat[7] * adot_v;
+        c[1] -= pmat[16] * adot_v;
+        c[2] -= pmat[25] * adot_v;
+        c[3] -= pmat[34] * adot_v;
+        c[4] -= pmat[43] * adot_v;
+        c[5] -= pmat[52] * adot_v;
+        c[6] -= pmat[61] * adot_v;
+        c[7] -= pmat[70] * adot_v;
+        c[8] -= pmat[79] * adot_v;
+    }
+    let adot_v = 0.0 + rates[32] * v[7] + rates[33] * v[8];
+    if adot_v != 0.0 {
+        c[0] -= pmat[8] * adot_v;
+        c[1] -= pmat[17] * adot_v;
+        c[2] -= pmat[26] * adot_v;
+        c[3] -= pmat[35] * adot_v;
+        c[4] -= pmat[44] * adot_v;
+        c[5] -= pmat[53] * adot_v;
+        c[6] -= pmat[62] * adot_v;
+        c[7] -= pmat[71] * adot_v;
+        c[8] -= pmat[80] * adot_v;
+    }
+    resid[0] = q[0] - (0.0);
+    resid[1] = q[1] - (0.0);
+    resid[2] = q[2] - (0.0);
+    resid[3] = q[3] - (0.0);
+    resid[4] = q[4] - (0.0);
+    resid[5] = q[5] - (0.0);
+    resid[6] = q[6] - (0.0);
+    resid[7] = q[7] - (0.0);
+    resid[8] = q[8] - (0.0);
+    vdot[0] = (0.0) + c[0];
+    vdot[1] = (0.0) + c[1];
+    vdot[2] = (0.0) + c[2];
+    vdot[3] = (0.0) + c[3];
+    vdot[4] = (0.0) + c[4];
+    vdot[5] = (0.0) + c[5];
+    vdot[6] = (0.0) + c[6];
+    vdot[7] = (0.0) + c[7];
+    vdot[8] = (0.0) + c[8];
+    let mut change: f64 = 0.0;
+    if constraint_forces {
+        resid[0] = 0.0 - q[0];
+        resid[1] = 0.0 - q[1];
+        resid[2] = 0.0 - q[2];
+        resid[3] = 0.0 - q[3];
+        resid[4] = 0.0 - q[4];
+        resid[5] = 0.0 - q[5];
+        resid[6] = 0.0 - q[6];
+        resid[7] = 0.0 - q[7];
+        resid[8] = 0.0 - q[8];
+        let l = 0.0 + lval[0] * resid[0];
+        change = change.max((l - lambda[0]).abs());
+        lambda[0] = l;
+        let l = 0.0 + lval[1] * resid[1] + lval[2] * resid[2] + lval[3] * resid[3] + lval[4] * resid[4] + lval[5] * resid[5] + lval[6] * resid[6] + lval[7] * resid[7] + lval[8] * resid[8];
+        change = change.max((l - lambda[1]).abs());
+        lambda[1] = l;
+        let l = 0.0 + lval[9] * resid[1] + lval[10] * resid[2] + lval[11] * resid[3] + lval[12] * resid[4] + lval[13] * resid[5] + lval[14] * resid[6];
+        change = change.max((l - lambda[2]).abs());
+        lambda[2] = l;
+        let l = 0.0 + lval[15] * resid[1] + lval[16] * resid[2] + lval[17] * resid[3] + lval[18] * resid[4] + lval[19] * resid[5] + lval[20] * resid[6];
+        change = change.max((l - lambda[3]).abs());
+        lambda[3] = l;
+        let l = 0.0 + lval[21] * resid[1] + lval[22] * resid[2] + lval[23] * resid[3] + lval[24] * resid[4] + lval[25] * resid[5] + lval[26] * resid[6];
+        change = change.max((l - lambda[4]).abs());
+        lambda[4] = l;
+        let l = 0.0 + lval[27] * resid[1] + lval[28] * resid[2] + lval[29] * resid[3] + lval[30] * resid[4] + lval[31] * resid[5] + lval[32] * resid[6];
+        change = change.max((l - lambda[5]).abs());
+        lambda[5] = l;
+        let l = 0.0 + lval[33] * resid[1] + lval[34] * resid[2] + lval[35] * resid[3] + lval[36] * resid[4] + lval[37] * resid[5] + lval[38] * resid[6];
+        change = change.max((l - lambda[6]).abs());
+        lambda[6] = l;
+        let l = 0.0 + lval[39] * resid[1] + lval[40] * resid[2] + lval[41] * resid[3] + lval[42] * resid[4] + lval[43] * resid[5] + lval[44] * resid[6];
+        change = change.max((l - lambda[7]).abs());
+        lambda[7] = l;
+        let l = 0.0 + lval[45] * resid[1] + lval[46] * resid[2] + lval[47] * resid[3] + lval[48] * resid[4] + lval[49] * resid[5] + lval[50] * resid[6] + lval[51] * resid[7];
+        change = change.max((l - lambda[8]).abs());
+        lambda[8] = l;
+    }
+    Some(change)
+}
+
+fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> bool {
+    let Ok(rhs) = <&[f64; 0]>::try_from(&ev.rhs[..]) else { return false; };
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 0]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 0]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    let Ok(preloads) = <&[(usize, usize, f64); 0]>::try_from(&layout.plan.preloads[..]) else { return false; };
+    let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 2]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(lambda) = <&[f64; 9]>::try_from(&ev.lambda[..]) else { return false; };
+    let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
+    let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    if powers {
+        power[0] = efforts[0] * flows[0] + efforts[1] * flows[1];
+        power[2] = efforts[3] * flows[3];
+        power[3] = efforts[4] * flows[4];
+        power[4] = efforts[5] * flows[5];
+        power[13] = efforts[14] * flows[14];
+        power[14] = efforts[15] * flows[15];
+        let preload_power = 0.0;
+        port_power[0] = lambda[0] * inputs[0];
+        port_power[1] = lambda[1] * inputs[1];
+        let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
+        ev.source_power = source - preload_power;
+    }
     true
 }

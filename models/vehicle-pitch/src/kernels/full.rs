@@ -42,7 +42,8 @@ pub static FULL: Kernel = Kernel {
         19, 19, 19, 20, 20, 20, 21, 21, 21, 22, 24, 24, 25, 25, 25, 26,
         39, 6, 10, 16, 23, 4, 0, 28, 2, 0, 3, 7, 11, 12, 13, 14,
         17, 18, 19, 20, 21, 24, 25, 13, 0, 0, 0, 0, 1, 1, 2, 2,
-        4, 4, 5, 5, 8, 8, 9, 9, 15, 15, 22, 22, 18,
+        4, 4, 5, 5, 8, 8, 9, 9, 15, 15, 22, 22, 18, 3, 12, 13,
+        14, 16, 17, 18, 19, 20, 21, 23, 24, 25, 13, 0,
     ],
     scatter,
     flows,
@@ -53,6 +54,9 @@ pub static FULL: Kernel = Kernel {
     powers,
     inertia_powers,
     stage_sums,
+    prepare,
+    respond,
+    finish,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -149,6 +153,8 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(q) = <&[f64; 7]>::try_from(&ev.q[..]) else { return false; };
     let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return false; };
     let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return false; };
+    let Ok(inv) = <&[f64; 7]>::try_from(&layout.mdd_envelope.inv_diag()[..]) else { return false; };
+    let Ok(g) = <&mut [f64; 7]>::try_from(&mut ev.gathered[..]) else { return false; };
     rhs[0] = 0.0 + ntval[0] * q[0];
     rhs[1] = 0.0 + ntval[1] * q[1];
     rhs[2] = 0.0 + ntval[2] * q[2];
@@ -156,8 +162,6 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     rhs[4] = 0.0 + ntval[4] * q[4];
     rhs[5] = 0.0 + ntval[5] * q[5];
     rhs[6] = 0.0 + ntval[6] * q[6];
-    let Ok(inv) = <&[f64; 7]>::try_from(&layout.mdd_envelope.inv_diag()[..]) else { return false; };
-    let Ok(g) = <&mut [f64; 7]>::try_from(&mut ev.gathered[..]) else { return false; };
     g[0] = rhs[0];
     g[1] = rhs[1];
     g[2] = rhs[2];
@@ -292,5 +296,231 @@ fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [
     acc[24] += weight * power[24];
     acc[25] += weight * power[25];
     port_acc[0] += weight * port_power[0];
+    true
+}
+
+fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
+    let Ok(x) = <&[f64; 16]>::try_from(&x[..]) else { return false; };
+    let Ok(wv) = <&mut [f64; 7]>::try_from(&mut ev.w[..]) else { return false; };
+    let Ok(delta) = <&mut [f64; 26]>::try_from(&mut ev.delta[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(b) = <&mut [f64; 0]>::try_from(&mut ev.b[..]) else { return false; };
+    let Ok(nval) = <&[f64; 7]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(pval) = <&[f64; 0]>::try_from(&layout.sparse.p.val[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(springs) = <&[(usize, usize, f64, f64); 2]>::try_from(&layout.plan.springs[..]) else { return false; };
+    let Ok(dampers) = <&[(usize, f64); 2]>::try_from(&layout.plan.dampers[..]) else { return false; };
+    let Ok(scale) = <&[f64; 29]>::try_from(&ev.row_scale[..]) else { return false; };
+    let Ok(v) = <&mut [f64; 7]>::try_from(&mut ev.v[..]) else { return false; };
+    let Ok(flows) = <&mut [f64; 29]>::try_from(&mut ev.flows[..]) else { return false; };
+    let Ok(efforts) = <&mut [f64; 29]>::try_from(&mut ev.efforts[..]) else { return false; };
+    let Ok(forces) = <&mut [f64; 7]>::try_from(&mut ev.forces[..]) else { return false; };
+    wv[0] = x[0];
+    wv[1] = x[1];
+    wv[2] = x[2];
+    wv[3] = x[3];
+    wv[4] = x[4];
+    wv[5] = x[5];
+    wv[6] = x[6];
+    delta[6] = x[7];
+    delta[10] = x[8];
+    delta[16] = x[9];
+    delta[23] = x[10];
+    v[0] = 0.0 + nval[0] * wv[0];
+    v[1] = 0.0 + nval[1] * wv[1];
+    v[2] = 0.0 + nval[2] * wv[2];
+    v[3] = 0.0 + nval[3] * wv[3];
+    v[4] = 0.0 + nval[4] * wv[4];
+    v[5] = 0.0 + nval[5] * wv[5];
+    v[6] = 0.0 + nval[6] * wv[6];
+    flows[0] = coefs[0] * v[0];
+    flows[1] = coefs[1] * v[2];
+    flows[2] = coefs[2] * v[1];
+    flows[3] = coefs[3] * v[0];
+    flows[5] = coefs[6] * v[3];
+    flows[9] = coefs[15] * v[4];
+    flows[12] = coefs[22] * v[5];
+    flows[16] = coefs[30] * v[3];
+    flows[17] = coefs[31] * v[3];
+    flows[18] = coefs[32] * v[5];
+    flows[19] = coefs[33] * v[6];
+    flows[23] = coefs[41] * v[4];
+    flows[24] = coefs[42] * v[4];
+    flows[25] = coefs[43] * v[6];
+    flows[28] = coefs[50] * v[6];
+    flows[4] = coefs[4] * v[0] + coefs[5] * v[1];
+    flows[8] = coefs[13] * v[0] + coefs[14] * v[1];
+    flows[14] = coefs[26] * v[5] + coefs[27] * v[1];
+    flows[15] = coefs[28] * v[5] + coefs[29] * v[1];
+    flows[21] = coefs[37] * v[6] + coefs[38] * v[1];
+    flows[22] = coefs[39] * v[6] + coefs[40] * v[1];
+    flows[6] = 0.0 + coefs[7] * v[3] + coefs[8] * v[2] + coefs[9] * v[1];
+    flows[7] = 0.0 + coefs[10] * v[3] + coefs[11] * v[2] + coefs[12] * v[1];
+    flows[10] = 0.0 + coefs[16] * v[4] + coefs[17] * v[2] + coefs[18] * v[1];
+    flows[11] = 0.0 + coefs[19] * v[4] + coefs[20] * v[2] + coefs[21] * v[1];
+    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] + coefs[25] * v[0];
+    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] + coefs[36] * v[0];
+    efforts[6] = springs[0].3 + springs[0].2 * delta[6];
+    efforts[10] = springs[1].3 + springs[1].2 * delta[10];
+    efforts[7] = dampers[0].1 * scale[7] * flows[7];
+    efforts[11] = dampers[1].1 * scale[11] * flows[11];
+    efforts[3] = 0.0;
+    efforts[12] = 0.0;
+    efforts[13] = 0.0;
+    efforts[14] = 0.0;
+    efforts[16] = 0.0;
+    efforts[17] = 0.0;
+    efforts[18] = 0.0;
+    efforts[19] = 0.0;
+    efforts[20] = 0.0;
+    efforts[21] = 0.0;
+    efforts[23] = 0.0;
+    efforts[24] = 0.0;
+    efforts[25] = 0.0;
+    forces[0] = 0.0;
+    forces[1] = 0.0;
+    forces[2] = 0.0;
+    forces[3] = 0.0;
+    forces[4] = 0.0;
+    forces[5] = 0.0;
+    forces[6] = 0.0;
+    true
+}
+
+fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Option<f64> {
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return None; };
+    let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return None; };
+    let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return None; };
+    let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return None; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return None; };
+    let Ok(q_laws) = <&mut [f64; 7]>::try_from(&mut ev.q_laws[..]) else { return None; };
+    let Ok(ntval) = <&[f64; 7]>::try_from(&layout.sparse.nt.val[..]) else { return None; };
+    let Ok(nval) = <&[f64; 7]>::try_from(&layout.sparse.n.val[..]) else { return None; };
+    let Ok(mdd) = <&[f64; 49]>::try_from(&layout.mdd.data[..]) else { return None; };
+    let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return None; };
+    let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return None; };
+    let Ok(inv) = <&[f64; 7]>::try_from(&layout.mdd_envelope.inv_diag()[..]) else { return None; };
+    let Ok(g) = <&mut [f64; 7]>::try_from(&mut ev.gathered[..]) else { return None; };
+    let Ok(mval) = <&[f64; 13]>::try_from(&layout.sparse.mass.val[..]) else { return None; };
+    let Ok(lval) = <&[f64; 0]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
+    let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
+    let Ok(lambda) = <&mut [f64; 0]>::try_from(&mut ev.lambda[..]) else { return None; };
+    q[0] = forces[0] - coefs[3] * efforts[3] - coefs[25] * efforts[13] - coefs[36] * efforts[20];
+    q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] - coefs[27] * efforts[14] - coefs[35] * efforts[20] - coefs[38] * efforts[21];
+    q[2] = forces[2] - coefs[8] * efforts[6] - coefs[11] * efforts[7] - coefs[17] * efforts[10] - coefs[20] * efforts[11];
+    q[3] = forces[3] - coefs[7] * efforts[6] - coefs[10] * efforts[7] - coefs[30] * efforts[16] - coefs[31] * efforts[17];
+    q[4] = forces[4] - coefs[16] * efforts[10] - coefs[19] * efforts[11] - coefs[41] * efforts[23] - coefs[42] * efforts[24];
+    q[5] = forces[5] - coefs[22] * efforts[12] - coefs[23] * efforts[13] - coefs[26] * efforts[14] - coefs[32] * efforts[18];
+    q[6] = forces[6] - coefs[33] * efforts[19] - coefs[34] * efforts[20] - coefs[37] * efforts[21] - coefs[43] * efforts[25];
+    q_laws[0] = q[0];
+    q_laws[1] = q[1];
+    q_laws[2] = q[2];
+    q_laws[3] = q[3];
+    q_laws[4] = q[4];
+    q_laws[5] = q[5];
+    q_laws[6] = q[6];
+    q[6] += coefs[50] * inputs[0];
+    rhs[0] = 0.0 + ntval[0] * q[0];
+    rhs[1] = 0.0 + ntval[1] * q[1];
+    rhs[2] = 0.0 + ntval[2] * q[2];
+    rhs[3] = 0.0 + ntval[3] * q[3];
+    rhs[4] = 0.0 + ntval[4] * q[4];
+    rhs[5] = 0.0 + ntval[5] * q[5];
+    rhs[6] = 0.0 + ntval[6] * q[6];
+    g[0] = rhs[0];
+    g[1] = rhs[1];
+    g[2] = rhs[2];
+    g[3] = rhs[3];
+    g[4] = rhs[4];
+    g[5] = rhs[5];
+    g[6] = rhs[6];
+    g[0] = (g[0]) * inv[0];
+    g[1] = (g[1] - mdd[7] * g[0]) * inv[1];
+    g[2] = (g[2]) * inv[2];
+    g[3] = (g[3]) * inv[3];
+    g[4] = (g[4]) * inv[4];
+    g[5] = (g[5] - mdd[36] * g[1] - mdd[37] * g[2] - mdd[38] * g[3] - mdd[39] * g[4]) * inv[5];
+    g[6] = (g[6] - mdd[43] * g[1] - mdd[44] * g[2] - mdd[45] * g[3] - mdd[46] * g[4] - mdd[47] * g[5]) * inv[6];
+    g[6] = (g[6]) * inv[6];
+    g[5] = (g[5] - mdd[47] * g[6]) * inv[5];
+    g[4] = (g[4] - mdd[39] * g[5] - mdd[46] * g[6]) * inv[4];
+    g[3] = (g[3] - mdd[38] * g[5] - mdd[45] * g[6]) * inv[3];
+    g[2] = (g[2] - mdd[37] * g[5] - mdd[44] * g[6]) * inv[2];
+    g[1] = (g[1] - mdd[36] * g[5] - mdd[43] * g[6]) * inv[1];
+    g[0] = (g[0] - mdd[7] * g[1]) * inv[0];
+    rhs[0] = g[0];
+    rhs[1] = g[1];
+    rhs[2] = g[2];
+    rhs[3] = g[3];
+    rhs[4] = g[4];
+    rhs[5] = g[5];
+    rhs[6] = g[6];
+    vdot[0] = 0.0 + nval[0] * rhs[0];
+    vdot[1] = 0.0 + nval[1] * rhs[1];
+    vdot[2] = 0.0 + nval[2] * rhs[2];
+    vdot[3] = 0.0 + nval[3] * rhs[3];
+    vdot[4] = 0.0 + nval[4] * rhs[4];
+    vdot[5] = 0.0 + nval[5] * rhs[5];
+    vdot[6] = 0.0 + nval[6] * rhs[6];
+    let mut change: f64 = 0.0;
+    Some(change)
+}
+
+fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> bool {
+    let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
+    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 16]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 9]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(vdot) = <&[f64; 7]>::try_from(&ev.vdot[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
+    let Ok(preloads) = <&[(usize, usize, f64); 4]>::try_from(&layout.plan.preloads[..]) else { return false; };
+    let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(lambda) = <&[f64; 0]>::try_from(&ev.lambda[..]) else { return false; };
+    let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return false; };
+    let Ok(v) = <&[f64; 7]>::try_from(&ev.v[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
+    dx[0] = rhs[0];
+    dx[1] = rhs[1];
+    dx[2] = rhs[2];
+    dx[3] = rhs[3];
+    dx[4] = rhs[4];
+    dx[5] = rhs[5];
+    dx[6] = rhs[6];
+    dx[7] = flows[6];
+    dx[8] = flows[10];
+    dx[9] = flows[16];
+    dx[10] = flows[23];
+    if powers && storage {
+        power[0] = (inertias[0].2 * (0.0 + coefs[0] * vdot[0]) + 0.0) * flows[0];
+        power[1] = (inertias[1].2 * (0.0 + coefs[1] * vdot[2]) + 0.0) * flows[1];
+        power[2] = (inertias[2].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
+        power[4] = (inertias[3].2 * (0.0 + coefs[4] * vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+        power[5] = (inertias[4].2 * (0.0 + coefs[6] * vdot[3]) + 0.0) * flows[5];
+        power[8] = (inertias[5].2 * (0.0 + coefs[13] * vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+        power[9] = (inertias[6].2 * (0.0 + coefs[15] * vdot[4]) + 0.0) * flows[9];
+        power[15] = (inertias[7].2 * (0.0 + coefs[28] * vdot[5] + coefs[29] * vdot[1]) + 0.0) * flows[15];
+        power[22] = (inertias[8].2 * (0.0 + coefs[39] * vdot[6] + coefs[40] * vdot[1]) + 0.0) * flows[22];
+    }
+    if powers {
+        power[3] = efforts[3] * flows[3];
+        power[7] = efforts[7] * flows[7];
+        power[11] = efforts[11] * flows[11];
+        power[12] = efforts[12] * flows[12];
+        power[13] = efforts[13] * flows[13];
+        power[14] = efforts[14] * flows[14];
+        power[17] = efforts[17] * flows[17];
+        power[18] = efforts[18] * flows[18];
+        power[19] = efforts[19] * flows[19];
+        power[20] = efforts[20] * flows[20];
+        power[21] = efforts[21] * flows[21];
+        power[24] = efforts[24] * flows[24];
+        power[25] = efforts[25] * flows[25];
+        let preload_power = 0.0 + preloads[0].2 * flows[6] + preloads[1].2 * flows[10] + preloads[2].2 * flows[16] + preloads[3].2 * flows[23];
+        port_power[0] = inputs[0] * flows[28];
+        let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6];
+        ev.source_power = source - preload_power;
+    }
     true
 }

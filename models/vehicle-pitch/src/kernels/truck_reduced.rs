@@ -37,7 +37,8 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
         0, 1, 2, 3, 4, 5, 6, 3, 3, 4, 12, 12, 13, 14, 14, 15,
         19, 19, 20, 20, 20, 21, 21, 21, 22, 18, 0, 0, 28, 2, 0, 3,
         12, 14, 19, 20, 21, 6, 0, 6, 10, 26, 16, 23, 5, 0, 0, 4,
-        4, 8, 8, 15, 15, 22, 22, 10,
+        4, 8, 8, 15, 15, 22, 22, 10, 3, 12, 13, 14, 16, 17, 18, 19,
+        20, 21, 23, 24, 25, 13, 0,
     ],
     scatter,
     flows,
@@ -48,6 +49,9 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
     powers,
     inertia_powers,
     stage_sums,
+    prepare,
+    respond,
+    finish,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -157,13 +161,13 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     let Ok(q) = <&[f64; 7]>::try_from(&ev.q[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 5]>::try_from(&mut ev.lambda[..]) else { return None; };
+    let mut change: f64 = 0.0;
     resid[0] = 0.0 + mval[0] * vdot[0] + mval[1] * vdot[1] - q[0];
     resid[1] = 0.0 + mval[2] * vdot[0] + mval[3] * vdot[1] + mval[4] * vdot[5] + mval[5] * vdot[6] - q[1];
     resid[2] = 0.0 - q[2];
     resid[3] = 0.0 - q[3];
     resid[4] = 0.0 - q[4];
     resid[5] = 0.0 + mval[6] * vdot[1] + mval[7] * vdot[5] - q[5];
-    let mut change: f64 = 0.0;
     let l = 0.0 + lval[0] * resid[0] + lval[1] * resid[1] + lval[2] * resid[2] + lval[3] * resid[5];
     change = change.max((l - lambda[0]).abs());
     lambda[0] = l;
@@ -240,5 +244,193 @@ fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [
     acc[20] += weight * power[20];
     acc[21] += weight * power[21];
     port_acc[0] += weight * port_power[0];
+    true
+}
+
+fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
+    let Ok(x) = <&[f64; 6]>::try_from(&x[..]) else { return false; };
+    let Ok(wv) = <&mut [f64; 2]>::try_from(&mut ev.w[..]) else { return false; };
+    let Ok(delta) = <&mut [f64; 26]>::try_from(&mut ev.delta[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(b) = <&mut [f64; 5]>::try_from(&mut ev.b[..]) else { return false; };
+    let Ok(nval) = <&[f64; 3]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(pval) = <&[f64; 15]>::try_from(&layout.sparse.p.val[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(springs) = <&[(usize, usize, f64, f64); 0]>::try_from(&layout.plan.springs[..]) else { return false; };
+    let Ok(dampers) = <&[(usize, f64); 0]>::try_from(&layout.plan.dampers[..]) else { return false; };
+    let Ok(scale) = <&[f64; 29]>::try_from(&ev.row_scale[..]) else { return false; };
+    let Ok(v) = <&mut [f64; 7]>::try_from(&mut ev.v[..]) else { return false; };
+    let Ok(flows) = <&mut [f64; 29]>::try_from(&mut ev.flows[..]) else { return false; };
+    let Ok(efforts) = <&mut [f64; 29]>::try_from(&mut ev.efforts[..]) else { return false; };
+    let Ok(forces) = <&mut [f64; 7]>::try_from(&mut ev.forces[..]) else { return false; };
+    wv[0] = x[0];
+    wv[1] = x[1];
+    v[0] = 0.0 + nval[0] * wv[0];
+    v[1] = 0.0;
+    v[2] = 0.0;
+    v[3] = 0.0;
+    v[4] = 0.0;
+    v[5] = 0.0 + nval[1] * wv[0];
+    v[6] = 0.0 + nval[2] * wv[1];
+    v[0] += 0.0 + pval[0] * b[0] + pval[1] * b[1] + pval[2] * b[2] + pval[3] * b[3] + pval[4] * b[4];
+    v[1] += 0.0 + pval[5] * b[0] + pval[6] * b[1] + pval[7] * b[3] + pval[8] * b[4];
+    v[2] += 0.0 + pval[9] * b[0] + pval[10] * b[1] + pval[11] * b[3] + pval[12] * b[4];
+    v[3] += 0.0 + pval[13] * b[3];
+    v[4] += 0.0 + pval[14] * b[4];
+    flows[0] = coefs[0] * v[0];
+    flows[1] = coefs[1] * v[2];
+    flows[2] = coefs[2] * v[1];
+    flows[3] = coefs[3] * v[0];
+    flows[5] = coefs[6] * v[3];
+    flows[9] = coefs[15] * v[4];
+    flows[12] = coefs[22] * v[5];
+    flows[16] = coefs[30] * v[3];
+    flows[17] = coefs[31] * v[3];
+    flows[18] = coefs[32] * v[5];
+    flows[19] = coefs[33] * v[6];
+    flows[23] = coefs[41] * v[4];
+    flows[24] = coefs[42] * v[4];
+    flows[25] = coefs[43] * v[6];
+    flows[28] = coefs[50] * v[6];
+    flows[4] = coefs[4] * v[0] + coefs[5] * v[1];
+    flows[8] = coefs[13] * v[0] + coefs[14] * v[1];
+    flows[14] = coefs[26] * v[5] + coefs[27] * v[1];
+    flows[15] = coefs[28] * v[5] + coefs[29] * v[1];
+    flows[21] = coefs[37] * v[6] + coefs[38] * v[1];
+    flows[22] = coefs[39] * v[6] + coefs[40] * v[1];
+    flows[6] = 0.0 + coefs[7] * v[3] + coefs[8] * v[2] + coefs[9] * v[1];
+    flows[7] = 0.0 + coefs[10] * v[3] + coefs[11] * v[2] + coefs[12] * v[1];
+    flows[10] = 0.0 + coefs[16] * v[4] + coefs[17] * v[2] + coefs[18] * v[1];
+    flows[11] = 0.0 + coefs[19] * v[4] + coefs[20] * v[2] + coefs[21] * v[1];
+    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] + coefs[25] * v[0];
+    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] + coefs[36] * v[0];
+    efforts[3] = 0.0;
+    efforts[12] = 0.0;
+    efforts[13] = 0.0;
+    efforts[14] = 0.0;
+    efforts[16] = 0.0;
+    efforts[17] = 0.0;
+    efforts[18] = 0.0;
+    efforts[19] = 0.0;
+    efforts[20] = 0.0;
+    efforts[21] = 0.0;
+    efforts[23] = 0.0;
+    efforts[24] = 0.0;
+    efforts[25] = 0.0;
+    forces[0] = 0.0;
+    forces[1] = 0.0;
+    forces[2] = 0.0;
+    forces[3] = 0.0;
+    forces[4] = 0.0;
+    forces[5] = 0.0;
+    forces[6] = 0.0;
+    true
+}
+
+fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Option<f64> {
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return None; };
+    let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return None; };
+    let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return None; };
+    let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return None; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return None; };
+    let Ok(q_laws) = <&mut [f64; 7]>::try_from(&mut ev.q_laws[..]) else { return None; };
+    let Ok(ntval) = <&[f64; 3]>::try_from(&layout.sparse.nt.val[..]) else { return None; };
+    let Ok(nval) = <&[f64; 3]>::try_from(&layout.sparse.n.val[..]) else { return None; };
+    let Ok(mdd) = <&[f64; 4]>::try_from(&layout.mdd.data[..]) else { return None; };
+    let Ok(rhs) = <&mut [f64; 2]>::try_from(&mut ev.rhs[..]) else { return None; };
+    let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return None; };
+    let Ok(mval) = <&[f64; 10]>::try_from(&layout.sparse.mass.val[..]) else { return None; };
+    let Ok(lval) = <&[f64; 22]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
+    let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
+    let Ok(lambda) = <&mut [f64; 5]>::try_from(&mut ev.lambda[..]) else { return None; };
+    q[0] = forces[0] - coefs[3] * efforts[3] - coefs[36] * efforts[20];
+    q[1] = forces[1] - coefs[27] * efforts[14] - coefs[35] * efforts[20] - coefs[38] * efforts[21];
+    q[2] = forces[2];
+    q[3] = forces[3];
+    q[4] = forces[4];
+    q[5] = forces[5] - coefs[22] * efforts[12] - coefs[26] * efforts[14];
+    q[6] = forces[6] - coefs[33] * efforts[19] - coefs[34] * efforts[20] - coefs[37] * efforts[21];
+    q_laws[0] = q[0];
+    q_laws[1] = q[1];
+    q_laws[2] = q[2];
+    q_laws[3] = q[3];
+    q_laws[4] = q[4];
+    q_laws[5] = q[5];
+    q_laws[6] = q[6];
+    q[6] += coefs[50] * inputs[0];
+    rhs[0] = 0.0 + ntval[0] * q[0] + ntval[1] * q[5];
+    rhs[1] = 0.0 + ntval[2] * q[6];
+    rhs[0] *= mdd[0];
+    rhs[1] *= mdd[3];
+    vdot[0] = 0.0 + nval[0] * rhs[0];
+    vdot[1] = 0.0;
+    vdot[2] = 0.0;
+    vdot[3] = 0.0;
+    vdot[4] = 0.0;
+    vdot[5] = 0.0 + nval[1] * rhs[0];
+    vdot[6] = 0.0 + nval[2] * rhs[1];
+    let mut change: f64 = 0.0;
+    if constraint_forces {
+        resid[0] = 0.0 + mval[0] * vdot[0] + mval[1] * vdot[1] - q[0];
+        resid[1] = 0.0 + mval[2] * vdot[0] + mval[3] * vdot[1] + mval[4] * vdot[5] + mval[5] * vdot[6] - q[1];
+        resid[2] = 0.0 - q[2];
+        resid[3] = 0.0 - q[3];
+        resid[4] = 0.0 - q[4];
+        resid[5] = 0.0 + mval[6] * vdot[1] + mval[7] * vdot[5] - q[5];
+        let l = 0.0 + lval[0] * resid[0] + lval[1] * resid[1] + lval[2] * resid[2] + lval[3] * resid[5];
+        change = change.max((l - lambda[0]).abs());
+        lambda[0] = l;
+        let l = 0.0 + lval[4] * resid[0] + lval[5] * resid[1] + lval[6] * resid[2] + lval[7] * resid[5];
+        change = change.max((l - lambda[1]).abs());
+        lambda[1] = l;
+        let l = 0.0 + lval[8] * resid[0] + lval[9] * resid[1] + lval[10] * resid[2] + lval[11] * resid[5];
+        change = change.max((l - lambda[2]).abs());
+        lambda[2] = l;
+        let l = 0.0 + lval[12] * resid[0] + lval[13] * resid[1] + lval[14] * resid[2] + lval[15] * resid[3] + lval[16] * resid[5];
+        change = change.max((l - lambda[3]).abs());
+        lambda[3] = l;
+        let l = 0.0 + lval[17] * resid[0] + lval[18] * resid[1] + lval[19] * resid[2] + lval[20] * resid[4] + lval[21] * resid[5];
+        change = change.max((l - lambda[4]).abs());
+        lambda[4] = l;
+    }
+    Some(change)
+}
+
+fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> bool {
+    let Ok(rhs) = <&[f64; 2]>::try_from(&ev.rhs[..]) else { return false; };
+    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 6]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 5]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(vdot) = <&[f64; 7]>::try_from(&ev.vdot[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
+    let Ok(preloads) = <&[(usize, usize, f64); 0]>::try_from(&layout.plan.preloads[..]) else { return false; };
+    let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(lambda) = <&[f64; 5]>::try_from(&ev.lambda[..]) else { return false; };
+    let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return false; };
+    let Ok(v) = <&[f64; 7]>::try_from(&ev.v[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
+    dx[0] = rhs[0];
+    dx[1] = rhs[1];
+    if powers && storage {
+        power[0] = (inertias[0].2 * (0.0 + coefs[0] * vdot[0]) + 0.0) * flows[0];
+        power[4] = (inertias[1].2 * (0.0 + coefs[4] * vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+        power[8] = (inertias[2].2 * (0.0 + coefs[13] * vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+        power[15] = (inertias[3].2 * (0.0 + coefs[28] * vdot[5] + coefs[29] * vdot[1]) + 0.0) * flows[15];
+        power[22] = (inertias[4].2 * (0.0 + coefs[39] * vdot[6] + coefs[40] * vdot[1]) + 0.0) * flows[22];
+    }
+    if powers {
+        power[3] = efforts[3] * flows[3];
+        power[12] = efforts[12] * flows[12];
+        power[14] = efforts[14] * flows[14];
+        power[19] = efforts[19] * flows[19];
+        power[20] = efforts[20] * flows[20];
+        power[21] = efforts[21] * flows[21];
+        let preload_power = 0.0;
+        port_power[0] = inputs[0] * flows[28];
+        let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6];
+        ev.source_power = source - preload_power;
+    }
     true
 }
