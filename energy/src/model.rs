@@ -133,13 +133,22 @@ pub struct Kinematics<'a> {
     pub(crate) realization_row0: &'a [usize],
     pub(crate) own: &'a [f64],
     pub(crate) velocities: &'a [f64],
+    /// Which rows are declared modulated (only those may change after setup: the
+    /// compiled kernels have the others' unit coefficients built in).
+    pub(crate) row_modulated: &'a [bool],
     /// A coefficient changed (then the projection and mass are updated).
     pub(crate) changed: bool,
+    /// The first row the model tried to set that is not declared modulated.
+    pub(crate) refused: Option<usize>,
 }
 
 impl Kinematics<'_> {
     fn write(&mut self, row: usize, coefs: &[f64], rates: &[f64]) {
         let (a, b) = (self.row_start[row], self.row_start[row + 1]);
+        if !self.coefs.is_empty() && !self.row_modulated[row] {
+            self.refused.get_or_insert(row);
+            return;
+        }
         if !self.coefs.is_empty() && self.coefs[a..b] != *coefs {
             self.coefs[a..b].copy_from_slice(coefs);
             self.changed = true;

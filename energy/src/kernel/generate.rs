@@ -10,7 +10,7 @@
 
 use std::fmt::Write;
 
-use super::pattern;
+use super::{MINUS_UNIT, READ, UNIT, coef_classes, pattern, projection_classes};
 use crate::dense::Csr;
 use crate::layout::Layout;
 use crate::solve::Evaluator;
@@ -37,7 +37,15 @@ const FUNCTIONS: [&str; 12] = [
 pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, String> {
     let pattern = pattern(layout)?;
     let ev = Evaluator::new(layout);
-    let g = Gen { layout, ev: &ev };
+    let sp = &layout.sparse;
+    let g = Gen {
+        layout,
+        ev: &ev,
+        coef: coef_classes(layout).collect(),
+        n: projection_classes(layout, &sp.n).collect(),
+        nt: projection_classes(layout, &sp.nt).collect(),
+        p: projection_classes(layout, &sp.p).collect(),
+    };
     let mut s = String::new();
     let w = &mut s;
     // Writing to a String cannot fail.
@@ -269,20 +277,50 @@ fn emit(
     let _ = writeln!(w, "    {last}\n}}");
 }
 
+/// `val[k] · x`, with a built-in ±1 as `x` or `-x` (the same value: multiplying by ±1
+/// is exact).
+fn product(val: &str, k: usize, class: u8, x: &str) -> String {
+    match class {
+        UNIT => x.to_string(),
+        MINUS_UNIT => format!("-{x}"),
+        _ => format!("{val}[{k}] * {x}"),
+    }
+}
+
+/// Appends `± val[k] · x` (`plus` for +) to a sum, a built-in ±1 as an addition or a
+/// subtraction of `x` (exact: `a + (−1)·x` is `a − x`).
+fn term(e: &mut String, plus: bool, val: &str, k: usize, class: u8, x: &str) {
+    let (op, flipped) = if plus { ('+', '-') } else { ('-', '+') };
+    let _ = match class {
+        UNIT => write!(e, " {op} {x}"),
+        MINUS_UNIT => write!(e, " {flipped} {x}"),
+        _ => write!(e, " {op} {val}[{k}] * {x}"),
+    };
+}
+
 /// `0.0 + coefs[k]·x[cols[k]] + …` over kinematics row `r` (what `Layout::row_dot` sums).
-fn layout_row(l: &Layout, r: usize, x: &str) -> String {
+fn layout_row(l: &Layout, classes: &[u8], r: usize, x: &str) -> String {
     let mut e = String::from("0.0");
     for k in l.row_start[r]..l.row_start[r + 1] {
-        let _ = write!(e, " + coefs[{k}] * {x}[{}]", l.cols[k]);
+        term(
+            &mut e,
+            true,
+            "coefs",
+            k,
+            classes[k],
+            &format!("{x}[{}]", l.cols[k]),
+        );
     }
     e
 }
 
-/// `0.0 + val[k]·x[col[k]] + …` over row `i` of `csr` (what `Csr::row_dot` sums).
-fn csr_row(csr: &Csr, i: usize, val: &str, x: &str) -> String {
+/// `0.0 + val[k]·x[col[k]] + …` over row `i` of `csr` (what `Csr::row_dot` sums);
+/// `classes` of its values, or none (all read).
+fn csr_row(csr: &Csr, classes: &[u8], i: usize, val: &str, x: &str) -> String {
     let mut e = String::from("0.0");
     for k in csr.start[i]..csr.start[i + 1] {
-        let _ = write!(e, " + {val}[{k}] * {x}[{}]", csr.col[k]);
+        let class = classes.get(k).copied().unwrap_or(READ);
+        term(&mut e, true, val, k, class, &format!("{x}[{}]", csr.col[k]));
     }
     e
 }
@@ -290,6 +328,11 @@ fn csr_row(csr: &Csr, i: usize, val: &str, x: &str) -> String {
 struct Gen<'a> {
     layout: &'a Layout,
     ev: &'a Evaluator,
+    /// [`super::coef_classes`] and [`super::projection_classes`] of N, Nᵀ and P.
+    coef: Vec<u8>,
+    n: Vec<u8>,
+    nt: Vec<u8>,
+    p: Vec<u8>,
 }
 
 impl Gen<'_> {
@@ -347,30 +390,53 @@ impl Gen<'_> {
             .f64s_mut("v", "ev.v", ev.v.len())
             .f64s_mut("flows", "ev.flows", ev.flows.len())
             .f64s_mut("efforts", "ev.efforts", ev.efforts.len());
+        let coef = |k: u32| self.coef[k as usize];
         for i in 0..l.n {
-            st!(p, "v[{i}] = {};", csr_row(&sp.n, i, "nval", "wv"));
+            st!(p, "v[{i}] = {};", csr_row(&sp.n, &self.n, i, "nval", "wv"));
         }
         for &i in &plan.imposed_rows {
-            st!(p, "v[{i}] += {};", csr_row(&sp.p, i, "pval", "b"));
+            st!(p, "v[{i}] += {};", csr_row(&sp.p, &self.p, i, "pval", "b"));
         }
         for &[r, c, k] in &plan.flow_single {
-            st!(p, "flows[{r}] = coefs[{k}] * v[{c}];");
+            let f = product("coefs", k as usize, coef(k), &format!("v[{c}]"));
+            st!(p, "flows[{r}] = {f};");
         }
         for &[r, c1, c2, k] in &plan.flow_pairs {
-            st!(
-                p,
-                "flows[{r}] = coefs[{k}] * v[{c1}] + coefs[{}] * v[{c2}];",
-                k + 1
+            let mut e = product("coefs", k as usize, coef(k), &format!("v[{c1}]"));
+            let k2 = k as usize + 1;
+            term(
+                &mut e,
+                true,
+                "coefs",
+                k2,
+                self.coef[k2],
+                &format!("v[{c2}]"),
             );
+            st!(p, "flows[{r}] = {e};");
         }
         let mut terms = plan.flow_terms.iter().peekable();
         while let Some(&(r, c, k)) = terms.next() {
-            let mut e = format!("0.0 + coefs[{k}] * v[{c}]");
+            let mut e = String::from("0.0");
+            term(
+                &mut e,
+                true,
+                "coefs",
+                k as usize,
+                coef(k),
+                &format!("v[{c}]"),
+            );
             while let Some(&&(r2, c2, k2)) = terms.peek() {
                 if r2 != r {
                     break;
                 }
-                let _ = write!(e, " + coefs[{k2}] * v[{c2}]");
+                term(
+                    &mut e,
+                    true,
+                    "coefs",
+                    k2 as usize,
+                    coef(k2),
+                    &format!("v[{c2}]"),
+                );
                 terms.next();
             }
             st!(p, "flows[{r}] = {e};");
@@ -416,7 +482,15 @@ impl Gen<'_> {
             let mut e = format!("forces[{c}]");
             for &(ci, r, k) in &l.plan.force_terms {
                 if ci as usize == c {
-                    let _ = write!(e, " - coefs[{k}] * efforts[{r}]");
+                    let k = k as usize;
+                    term(
+                        &mut e,
+                        false,
+                        "coefs",
+                        k,
+                        self.coef[k],
+                        &format!("efforts[{r}]"),
+                    );
                 }
             }
             st!(p, "q[{c}] = {e};");
@@ -440,7 +514,8 @@ impl Gen<'_> {
         }
         for &(port, r) in &l.plan.effort_ports {
             for k in l.row_start[r]..l.row_start[r + 1] {
-                st!(p, "q[{}] += coefs[{k}] * inputs[{port}];", l.cols[k]);
+                let f = product("coefs", k, self.coef[k], &format!("inputs[{port}]"));
+                st!(p, "q[{}] += {f};", l.cols[k]);
             }
         }
         p
@@ -466,7 +541,11 @@ impl Gen<'_> {
             "q"
         };
         for i in 0..ev.rhs.len() {
-            st!(p, "rhs[{i}] = {};", csr_row(&sp.nt, i, "ntval", source));
+            st!(
+                p,
+                "rhs[{i}] = {};",
+                csr_row(&sp.nt, &self.nt, i, "ntval", source)
+            );
         }
         if nd > 0 && sp.mdd_diagonal {
             for (a, &k) in l.massive.iter().enumerate() {
@@ -501,7 +580,7 @@ impl Gen<'_> {
             st!(p, "rhs[{k}] = 0.0;");
         }
         for i in 0..l.n {
-            let row = csr_row(&sp.n, i, "nval", "rhs");
+            let row = csr_row(&sp.n, &self.n, i, "nval", "rhs");
             if modulated {
                 st!(p, "vdot[{i}] = ({row}) + c[{i}];");
             } else {
@@ -538,7 +617,7 @@ impl Gen<'_> {
             p.stmts.push("}".into());
         }
         for i in 0..n {
-            let row = csr_row(&l.sparse.mass, i, "mval", "c");
+            let row = csr_row(&l.sparse.mass, &[], i, "mval", "c");
             st!(p, "resid[{i}] = q[{i}] - ({row});");
         }
     }
@@ -559,11 +638,15 @@ impl Gen<'_> {
             st!(
                 p,
                 "resid[{i}] = {} - q[{i}];",
-                csr_row(&sp.mass, i, "mval", "vdot")
+                csr_row(&sp.mass, &[], i, "mval", "vdot")
             );
         }
         for k in 0..ev.lambda.len() {
-            st!(p, "let l = {};", csr_row(&sp.lambda, k, "lval", "resid"));
+            st!(
+                p,
+                "let l = {};",
+                csr_row(&sp.lambda, &[], k, "lval", "resid")
+            );
             st!(p, "change = change.max((l - lambda[{k}]).abs());");
             st!(p, "lambda[{k}] = l;");
         }
@@ -651,7 +734,7 @@ impl Gen<'_> {
         .f64s_mut("power", "ev.power", ev.power.len());
         // No triads: the transport term is 0.0 (added, as the interpreter does).
         for (j, &(i, r, _)) in l.plan.inertias.iter().enumerate() {
-            let a = layout_row(l, r, "vdot");
+            let a = layout_row(l, &self.coef, r, "vdot");
             st!(
                 p,
                 "power[{i}] = (inertias[{j}].2 * ({a}) + 0.0) * flows[{r}];"

@@ -27,6 +27,7 @@ mod generate;
 
 pub use generate::generate;
 
+use crate::dense::Csr;
 use crate::layout::Layout;
 use crate::solve::Evaluator;
 
@@ -241,8 +242,57 @@ fn write_pattern(layout: &Layout, p: &mut impl Sink) {
     p.section(layout.massless.iter().copied());
     p.section(layout.constraints.iter().map(|c| c.row));
     p.section(plan.inertias.iter().flat_map(|&(i, r, _)| [i, r]));
+    p.section(coef_classes(layout).map(usize::from));
+    for csr in [&sp.n, &sp.nt, &sp.p] {
+        p.section(projection_classes(layout, csr).map(usize::from));
+    }
     p.section(plan.model_rows.iter().copied());
     p.section(plan.flow_inputs.iter().flat_map(|&(q, i)| [q, i]));
+}
+
+/// A value a kernel may build in: [`UNIT`] for exactly 1, [`MINUS_UNIT`] for exactly −1,
+/// [`READ`] for every other (read at run time).
+fn unit_class(x: f64) -> u8 {
+    if x.to_bits() == 1.0f64.to_bits() {
+        UNIT
+    } else if x.to_bits() == (-1.0f64).to_bits() {
+        MINUS_UNIT
+    } else {
+        READ
+    }
+}
+
+/// Classes of [`unit_class`].
+pub(crate) const READ: u8 = 0;
+pub(crate) const UNIT: u8 = 1;
+pub(crate) const MINUS_UNIT: u8 = 2;
+
+/// The class of every kinematics coefficient: a row not declared modulated never changes
+/// after setup (`Kinematics` refuses to set it), so its ±1 coefficients are built in;
+/// a modulated row's are all read.
+pub(crate) fn coef_classes(layout: &Layout) -> impl Iterator<Item = u8> + '_ {
+    (0..layout.row_start.len().saturating_sub(1)).flat_map(move |r| {
+        let modulated = layout.row_modulated.get(r).copied().unwrap_or(true);
+        (layout.row_start[r]..layout.row_start[r + 1]).map(move |k| {
+            if modulated {
+                READ
+            } else {
+                unit_class(layout.coefs[k])
+            }
+        })
+    })
+}
+
+/// The class of every value of a projection (`N`, `Nᵀ`, `P`): fixed after setup unless
+/// the constraints are modulated (then all read).
+pub(crate) fn projection_classes<'a>(
+    layout: &Layout,
+    csr: &'a Csr,
+) -> impl Iterator<Item = u8> + 'a {
+    let modulated = layout.constraints_modulated;
+    csr.val
+        .iter()
+        .map(move |&x| if modulated { READ } else { unit_class(x) })
 }
 
 fn triples(t: &[(u32, u32, u32)]) -> impl Iterator<Item = usize> + '_ {

@@ -676,6 +676,23 @@ impl Layout {
         self.mdd_envelope.factor(&mut self.mdd.data, nd, nd, 1e-12)
     }
 
+    /// `element 'name' row k` (or `… realization row k`) for kinematics row `row`, for
+    /// messages.
+    pub fn row_name(&self, row: usize) -> String {
+        let name = |e: usize| self.names.get(e).map_or("?", String::as_str).to_string();
+        for e in 0..self.kinds.len() {
+            let r0 = self.elem_row0[e];
+            if (r0..r0 + self.elem_rows[e]).contains(&row) {
+                return format!("element '{}' row {}", name(e), row - r0);
+            }
+            let z0 = self.realization_row0[e];
+            if (z0..z0 + self.realization_rows[e]).contains(&row) {
+                return format!("element '{}' realization row {}", name(e), row - z0);
+            }
+        }
+        format!("row {row}")
+    }
+
     /// Mass of inertia element `i` (0 if removed or not an inertia).
     #[inline(always)]
     pub fn mass_of(&self, i: usize) -> f64 {

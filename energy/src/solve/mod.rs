@@ -27,14 +27,17 @@ pub enum EvalError {
     ConstraintForces(String),
     /// A modulated structure became singular.
     Singular(String),
+    /// The model changed kinematics it did not declare modulated.
+    Kinematics(String),
 }
 
 impl std::fmt::Display for EvalError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            EvalError::Massless(m) | EvalError::ConstraintForces(m) | EvalError::Singular(m) => {
-                f.write_str(m)
-            }
+            EvalError::Massless(m)
+            | EvalError::ConstraintForces(m)
+            | EvalError::Singular(m)
+            | EvalError::Kinematics(m) => f.write_str(m),
         }
     }
 }
@@ -203,9 +206,17 @@ impl Evaluator {
                 realization_row0: &layout.realization_row0,
                 own,
                 velocities: &self.v,
+                row_modulated: &layout.row_modulated,
                 changed: false,
+                refused: None,
             };
             model.kinematics(&mut k);
+            if let Some(row) = k.refused {
+                return Err(EvalError::Kinematics(format!(
+                    "at t = {t} s the model set the coefficients of {}, which is not declared modulated (only modulated rows may change after setup)",
+                    layout.row_name(row)
+                )));
+            }
             k.changed
         };
         if !changed {
@@ -466,7 +477,9 @@ impl Evaluator {
             realization_row0: &layout.realization_row0,
             own,
             velocities: &self.v,
+            row_modulated: &layout.row_modulated,
             changed: false,
+            refused: None,
         };
         model.kinematic_rates(&mut k);
     }

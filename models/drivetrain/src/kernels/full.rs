@@ -43,8 +43,12 @@ pub static FULL: Kernel = Kernel {
         12, 13, 14, 13, 14, 15, 14, 15, 16, 23, 24, 25, 24, 25, 26, 25,
         26, 27, 26, 27, 28, 39, 0, 0, 0, 0, 1, 1, 4, 0, 2, 3,
         4, 10, 11, 12, 13, 14, 23, 24, 25, 26, 13, 0, 29, 30, 2, 1,
-        2, 5, 6, 6, 7, 15, 16, 16, 17, 17, 18, 18, 19, 14, 0, 1,
-        3, 4, 5, 14, 15, 7, 0, 0, 1, 1, 4,
+        2, 5, 6, 6, 7, 15, 16, 16, 17, 17, 18, 18, 19, 14, 1, 1,
+        1, 0, 1, 1, 1, 1, 1, 2, 0, 0, 1, 2, 1, 2, 0, 0,
+        1, 2, 0, 1, 1, 1, 1, 1, 1, 2, 1, 2, 1, 0, 1, 2,
+        1, 2, 1, 2, 1, 0, 1, 2, 1, 2, 1, 1, 46, 1, 1, 1,
+        1, 1, 1, 1, 7, 1, 1, 1, 1, 1, 1, 1, 7, 1, 1, 2,
+        0, 1, 3, 4, 5, 14, 15, 7, 0, 0, 1, 1, 4,
     ],
     scatter,
     flows,
@@ -95,46 +99,46 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
     v[0] = 0.0;
-    v[1] = 0.0 + nval[0] * wv[0];
-    v[2] = 0.0 + nval[1] * wv[1];
-    v[3] = 0.0 + nval[2] * wv[2];
-    v[4] = 0.0 + nval[3] * wv[3];
-    v[5] = 0.0 + nval[4] * wv[4];
-    v[6] = 0.0 + nval[5] * wv[5];
-    v[7] = 0.0 + nval[6] * wv[6];
+    v[1] = 0.0 + wv[0];
+    v[2] = 0.0 + wv[1];
+    v[3] = 0.0 + wv[2];
+    v[4] = 0.0 + wv[3];
+    v[5] = 0.0 + wv[4];
+    v[6] = 0.0 + wv[5];
+    v[7] = 0.0 + wv[6];
     v[8] = 0.0;
-    v[0] += 0.0 + pval[0] * b[0];
-    v[8] += 0.0 + pval[1] * b[1];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[1];
-    flows[2] = coefs[2] * v[1];
+    v[0] += 0.0 + b[0];
+    v[8] += 0.0 + b[1];
+    flows[0] = v[0];
+    flows[1] = v[1];
+    flows[2] = v[1];
     flows[3] = coefs[3] * v[3];
-    flows[4] = coefs[4] * v[0];
-    flows[5] = coefs[5] * v[2];
-    flows[6] = coefs[6] * v[2];
-    flows[7] = coefs[7] * v[3];
+    flows[4] = v[0];
+    flows[5] = v[2];
+    flows[6] = v[2];
+    flows[7] = v[3];
     flows[14] = coefs[20] * v[7];
-    flows[15] = coefs[21] * v[7];
-    flows[16] = coefs[22] * v[7];
-    flows[17] = coefs[23] * v[4];
-    flows[18] = coefs[24] * v[5];
-    flows[19] = coefs[25] * v[6];
-    flows[29] = coefs[44] * v[0];
-    flows[30] = coefs[45] * v[8];
-    flows[8] = coefs[8] * v[1] + coefs[9] * v[2];
+    flows[15] = v[7];
+    flows[16] = v[7];
+    flows[17] = v[4];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[29] = v[0];
+    flows[30] = v[8];
+    flows[8] = v[1] - v[2];
     flows[9] = coefs[10] * v[2] + coefs[11] * v[3];
-    flows[10] = coefs[12] * v[3] + coefs[13] * v[4];
-    flows[11] = coefs[14] * v[1] + coefs[15] * v[2];
+    flows[10] = v[3] - v[4];
+    flows[11] = v[1] - v[2];
     flows[12] = coefs[16] * v[2] + coefs[17] * v[3];
-    flows[13] = coefs[18] * v[3] + coefs[19] * v[4];
-    flows[20] = coefs[26] * v[4] + coefs[27] * v[5];
-    flows[21] = coefs[28] * v[5] + coefs[29] * v[6];
-    flows[22] = coefs[30] * v[6] + coefs[31] * v[7];
-    flows[23] = coefs[32] * v[7] + coefs[33] * v[8];
-    flows[24] = coefs[34] * v[4] + coefs[35] * v[5];
-    flows[25] = coefs[36] * v[5] + coefs[37] * v[6];
-    flows[26] = coefs[38] * v[6] + coefs[39] * v[7];
-    flows[27] = coefs[40] * v[7] + coefs[41] * v[8];
+    flows[13] = v[3] - v[4];
+    flows[20] = v[4] - v[5];
+    flows[21] = v[5] - v[6];
+    flows[22] = v[6] + coefs[31] * v[7];
+    flows[23] = v[7] - v[8];
+    flows[24] = v[4] - v[5];
+    flows[25] = v[5] - v[6];
+    flows[26] = v[6] + coefs[39] * v[7];
+    flows[27] = v[7] - v[8];
     efforts[8] = springs[0].3 + springs[0].2 * delta[7];
     efforts[9] = springs[1].3 + springs[1].2 * delta[8];
     efforts[10] = springs[2].3 + springs[2].2 * delta[9];
@@ -157,15 +161,15 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 9]>::try_from(&mut ev.q[..]) else { return false; };
-    q[0] = forces[0] - coefs[0] * efforts[0] - coefs[4] * efforts[4];
-    q[1] = forces[1] - coefs[1] * efforts[1] - coefs[8] * efforts[8] - coefs[14] * efforts[11];
-    q[2] = forces[2] - coefs[5] * efforts[5] - coefs[9] * efforts[8] - coefs[10] * efforts[9] - coefs[15] * efforts[11] - coefs[16] * efforts[12];
-    q[3] = forces[3] - coefs[3] * efforts[3] - coefs[11] * efforts[9] - coefs[12] * efforts[10] - coefs[17] * efforts[12] - coefs[18] * efforts[13];
-    q[4] = forces[4] - coefs[13] * efforts[10] - coefs[19] * efforts[13] - coefs[26] * efforts[20] - coefs[34] * efforts[24];
-    q[5] = forces[5] - coefs[27] * efforts[20] - coefs[28] * efforts[21] - coefs[35] * efforts[24] - coefs[36] * efforts[25];
-    q[6] = forces[6] - coefs[29] * efforts[21] - coefs[30] * efforts[22] - coefs[37] * efforts[25] - coefs[38] * efforts[26];
-    q[7] = forces[7] - coefs[20] * efforts[14] - coefs[21] * efforts[15] - coefs[31] * efforts[22] - coefs[32] * efforts[23] - coefs[39] * efforts[26] - coefs[40] * efforts[27];
-    q[8] = forces[8] - coefs[33] * efforts[23] - coefs[41] * efforts[27];
+    q[0] = forces[0] - efforts[0] - efforts[4];
+    q[1] = forces[1] - efforts[1] - efforts[8] - efforts[11];
+    q[2] = forces[2] - efforts[5] + efforts[8] - coefs[10] * efforts[9] + efforts[11] - coefs[16] * efforts[12];
+    q[3] = forces[3] - coefs[3] * efforts[3] - coefs[11] * efforts[9] - efforts[10] - coefs[17] * efforts[12] - efforts[13];
+    q[4] = forces[4] + efforts[10] + efforts[13] - efforts[20] - efforts[24];
+    q[5] = forces[5] + efforts[20] - efforts[21] + efforts[24] - efforts[25];
+    q[6] = forces[6] + efforts[21] - efforts[22] + efforts[25] - efforts[26];
+    q[7] = forces[7] - coefs[20] * efforts[14] - efforts[15] - coefs[31] * efforts[22] - efforts[23] - coefs[39] * efforts[26] - efforts[27];
+    q[8] = forces[8] + efforts[23] + efforts[27];
     true
 }
 
@@ -176,13 +180,13 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return false; };
     let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return false; };
     let Ok(vdot) = <&mut [f64; 9]>::try_from(&mut ev.vdot[..]) else { return false; };
-    rhs[0] = 0.0 + ntval[0] * q[1];
-    rhs[1] = 0.0 + ntval[1] * q[2];
-    rhs[2] = 0.0 + ntval[2] * q[3];
-    rhs[3] = 0.0 + ntval[3] * q[4];
-    rhs[4] = 0.0 + ntval[4] * q[5];
-    rhs[5] = 0.0 + ntval[5] * q[6];
-    rhs[6] = 0.0 + ntval[6] * q[7];
+    rhs[0] = 0.0 + q[1];
+    rhs[1] = 0.0 + q[2];
+    rhs[2] = 0.0 + q[3];
+    rhs[3] = 0.0 + q[4];
+    rhs[4] = 0.0 + q[5];
+    rhs[5] = 0.0 + q[6];
+    rhs[6] = 0.0 + q[7];
     rhs[0] *= mdd[0];
     rhs[1] *= mdd[8];
     rhs[2] *= mdd[16];
@@ -191,13 +195,13 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     rhs[5] *= mdd[40];
     rhs[6] *= mdd[48];
     vdot[0] = 0.0;
-    vdot[1] = 0.0 + nval[0] * rhs[0];
-    vdot[2] = 0.0 + nval[1] * rhs[1];
-    vdot[3] = 0.0 + nval[2] * rhs[2];
-    vdot[4] = 0.0 + nval[3] * rhs[3];
-    vdot[5] = 0.0 + nval[4] * rhs[4];
-    vdot[6] = 0.0 + nval[5] * rhs[5];
-    vdot[7] = 0.0 + nval[6] * rhs[6];
+    vdot[1] = 0.0 + rhs[0];
+    vdot[2] = 0.0 + rhs[1];
+    vdot[3] = 0.0 + rhs[2];
+    vdot[4] = 0.0 + rhs[3];
+    vdot[5] = 0.0 + rhs[4];
+    vdot[6] = 0.0 + rhs[5];
+    vdot[7] = 0.0 + rhs[6];
     vdot[8] = 0.0;
     true
 }
@@ -279,13 +283,13 @@ fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
     let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
-    power[1] = (inertias[0].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
-    power[5] = (inertias[1].2 * (0.0 + coefs[6] * vdot[2]) + 0.0) * flows[6];
-    power[6] = (inertias[2].2 * (0.0 + coefs[7] * vdot[3]) + 0.0) * flows[7];
-    power[15] = (inertias[3].2 * (0.0 + coefs[22] * vdot[7]) + 0.0) * flows[16];
-    power[16] = (inertias[4].2 * (0.0 + coefs[23] * vdot[4]) + 0.0) * flows[17];
-    power[17] = (inertias[5].2 * (0.0 + coefs[24] * vdot[5]) + 0.0) * flows[18];
-    power[18] = (inertias[6].2 * (0.0 + coefs[25] * vdot[6]) + 0.0) * flows[19];
+    power[1] = (inertias[0].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
+    power[5] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[6];
+    power[6] = (inertias[2].2 * (0.0 + vdot[3]) + 0.0) * flows[7];
+    power[15] = (inertias[3].2 * (0.0 + vdot[7]) + 0.0) * flows[16];
+    power[16] = (inertias[4].2 * (0.0 + vdot[4]) + 0.0) * flows[17];
+    power[17] = (inertias[5].2 * (0.0 + vdot[5]) + 0.0) * flows[18];
+    power[18] = (inertias[6].2 * (0.0 + vdot[6]) + 0.0) * flows[19];
     true
 }
 
@@ -345,46 +349,46 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     b[0] = inputs[0];
     b[1] = inputs[1];
     v[0] = 0.0;
-    v[1] = 0.0 + nval[0] * wv[0];
-    v[2] = 0.0 + nval[1] * wv[1];
-    v[3] = 0.0 + nval[2] * wv[2];
-    v[4] = 0.0 + nval[3] * wv[3];
-    v[5] = 0.0 + nval[4] * wv[4];
-    v[6] = 0.0 + nval[5] * wv[5];
-    v[7] = 0.0 + nval[6] * wv[6];
+    v[1] = 0.0 + wv[0];
+    v[2] = 0.0 + wv[1];
+    v[3] = 0.0 + wv[2];
+    v[4] = 0.0 + wv[3];
+    v[5] = 0.0 + wv[4];
+    v[6] = 0.0 + wv[5];
+    v[7] = 0.0 + wv[6];
     v[8] = 0.0;
-    v[0] += 0.0 + pval[0] * b[0];
-    v[8] += 0.0 + pval[1] * b[1];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[1];
-    flows[2] = coefs[2] * v[1];
+    v[0] += 0.0 + b[0];
+    v[8] += 0.0 + b[1];
+    flows[0] = v[0];
+    flows[1] = v[1];
+    flows[2] = v[1];
     flows[3] = coefs[3] * v[3];
-    flows[4] = coefs[4] * v[0];
-    flows[5] = coefs[5] * v[2];
-    flows[6] = coefs[6] * v[2];
-    flows[7] = coefs[7] * v[3];
+    flows[4] = v[0];
+    flows[5] = v[2];
+    flows[6] = v[2];
+    flows[7] = v[3];
     flows[14] = coefs[20] * v[7];
-    flows[15] = coefs[21] * v[7];
-    flows[16] = coefs[22] * v[7];
-    flows[17] = coefs[23] * v[4];
-    flows[18] = coefs[24] * v[5];
-    flows[19] = coefs[25] * v[6];
-    flows[29] = coefs[44] * v[0];
-    flows[30] = coefs[45] * v[8];
-    flows[8] = coefs[8] * v[1] + coefs[9] * v[2];
+    flows[15] = v[7];
+    flows[16] = v[7];
+    flows[17] = v[4];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[29] = v[0];
+    flows[30] = v[8];
+    flows[8] = v[1] - v[2];
     flows[9] = coefs[10] * v[2] + coefs[11] * v[3];
-    flows[10] = coefs[12] * v[3] + coefs[13] * v[4];
-    flows[11] = coefs[14] * v[1] + coefs[15] * v[2];
+    flows[10] = v[3] - v[4];
+    flows[11] = v[1] - v[2];
     flows[12] = coefs[16] * v[2] + coefs[17] * v[3];
-    flows[13] = coefs[18] * v[3] + coefs[19] * v[4];
-    flows[20] = coefs[26] * v[4] + coefs[27] * v[5];
-    flows[21] = coefs[28] * v[5] + coefs[29] * v[6];
-    flows[22] = coefs[30] * v[6] + coefs[31] * v[7];
-    flows[23] = coefs[32] * v[7] + coefs[33] * v[8];
-    flows[24] = coefs[34] * v[4] + coefs[35] * v[5];
-    flows[25] = coefs[36] * v[5] + coefs[37] * v[6];
-    flows[26] = coefs[38] * v[6] + coefs[39] * v[7];
-    flows[27] = coefs[40] * v[7] + coefs[41] * v[8];
+    flows[13] = v[3] - v[4];
+    flows[20] = v[4] - v[5];
+    flows[21] = v[5] - v[6];
+    flows[22] = v[6] + coefs[31] * v[7];
+    flows[23] = v[7] - v[8];
+    flows[24] = v[4] - v[5];
+    flows[25] = v[5] - v[6];
+    flows[26] = v[6] + coefs[39] * v[7];
+    flows[27] = v[7] - v[8];
     efforts[8] = springs[0].3 + springs[0].2 * delta[7];
     efforts[9] = springs[1].3 + springs[1].2 * delta[8];
     efforts[10] = springs[2].3 + springs[2].2 * delta[9];
@@ -432,22 +436,22 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(lval) = <&[f64; 2]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 2]>::try_from(&mut ev.lambda[..]) else { return None; };
-    q[0] = forces[0] - coefs[0] * efforts[0] - coefs[4] * efforts[4];
-    q[1] = forces[1] - coefs[1] * efforts[1] - coefs[8] * efforts[8] - coefs[14] * efforts[11];
-    q[2] = forces[2] - coefs[5] * efforts[5] - coefs[9] * efforts[8] - coefs[10] * efforts[9] - coefs[15] * efforts[11] - coefs[16] * efforts[12];
-    q[3] = forces[3] - coefs[3] * efforts[3] - coefs[11] * efforts[9] - coefs[12] * efforts[10] - coefs[17] * efforts[12] - coefs[18] * efforts[13];
-    q[4] = forces[4] - coefs[13] * efforts[10] - coefs[19] * efforts[13] - coefs[26] * efforts[20] - coefs[34] * efforts[24];
-    q[5] = forces[5] - coefs[27] * efforts[20] - coefs[28] * efforts[21] - coefs[35] * efforts[24] - coefs[36] * efforts[25];
-    q[6] = forces[6] - coefs[29] * efforts[21] - coefs[30] * efforts[22] - coefs[37] * efforts[25] - coefs[38] * efforts[26];
-    q[7] = forces[7] - coefs[20] * efforts[14] - coefs[21] * efforts[15] - coefs[31] * efforts[22] - coefs[32] * efforts[23] - coefs[39] * efforts[26] - coefs[40] * efforts[27];
-    q[8] = forces[8] - coefs[33] * efforts[23] - coefs[41] * efforts[27];
-    rhs[0] = 0.0 + ntval[0] * q[1];
-    rhs[1] = 0.0 + ntval[1] * q[2];
-    rhs[2] = 0.0 + ntval[2] * q[3];
-    rhs[3] = 0.0 + ntval[3] * q[4];
-    rhs[4] = 0.0 + ntval[4] * q[5];
-    rhs[5] = 0.0 + ntval[5] * q[6];
-    rhs[6] = 0.0 + ntval[6] * q[7];
+    q[0] = forces[0] - efforts[0] - efforts[4];
+    q[1] = forces[1] - efforts[1] - efforts[8] - efforts[11];
+    q[2] = forces[2] - efforts[5] + efforts[8] - coefs[10] * efforts[9] + efforts[11] - coefs[16] * efforts[12];
+    q[3] = forces[3] - coefs[3] * efforts[3] - coefs[11] * efforts[9] - efforts[10] - coefs[17] * efforts[12] - efforts[13];
+    q[4] = forces[4] + efforts[10] + efforts[13] - efforts[20] - efforts[24];
+    q[5] = forces[5] + efforts[20] - efforts[21] + efforts[24] - efforts[25];
+    q[6] = forces[6] + efforts[21] - efforts[22] + efforts[25] - efforts[26];
+    q[7] = forces[7] - coefs[20] * efforts[14] - efforts[15] - coefs[31] * efforts[22] - efforts[23] - coefs[39] * efforts[26] - efforts[27];
+    q[8] = forces[8] + efforts[23] + efforts[27];
+    rhs[0] = 0.0 + q[1];
+    rhs[1] = 0.0 + q[2];
+    rhs[2] = 0.0 + q[3];
+    rhs[3] = 0.0 + q[4];
+    rhs[4] = 0.0 + q[5];
+    rhs[5] = 0.0 + q[6];
+    rhs[6] = 0.0 + q[7];
     rhs[0] *= mdd[0];
     rhs[1] *= mdd[8];
     rhs[2] *= mdd[16];
@@ -456,13 +460,13 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     rhs[5] *= mdd[40];
     rhs[6] *= mdd[48];
     vdot[0] = 0.0;
-    vdot[1] = 0.0 + nval[0] * rhs[0];
-    vdot[2] = 0.0 + nval[1] * rhs[1];
-    vdot[3] = 0.0 + nval[2] * rhs[2];
-    vdot[4] = 0.0 + nval[3] * rhs[3];
-    vdot[5] = 0.0 + nval[4] * rhs[4];
-    vdot[6] = 0.0 + nval[5] * rhs[5];
-    vdot[7] = 0.0 + nval[6] * rhs[6];
+    vdot[1] = 0.0 + rhs[0];
+    vdot[2] = 0.0 + rhs[1];
+    vdot[3] = 0.0 + rhs[2];
+    vdot[4] = 0.0 + rhs[3];
+    vdot[5] = 0.0 + rhs[4];
+    vdot[6] = 0.0 + rhs[5];
+    vdot[7] = 0.0 + rhs[6];
     vdot[8] = 0.0;
     let mut change: f64 = 0.0;
     if constraint_forces {
@@ -508,13 +512,13 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     dx[12] = flows[22];
     dx[13] = flows[23];
     if powers && storage {
-        power[1] = (inertias[0].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
-        power[5] = (inertias[1].2 * (0.0 + coefs[6] * vdot[2]) + 0.0) * flows[6];
-        power[6] = (inertias[2].2 * (0.0 + coefs[7] * vdot[3]) + 0.0) * flows[7];
-        power[15] = (inertias[3].2 * (0.0 + coefs[22] * vdot[7]) + 0.0) * flows[16];
-        power[16] = (inertias[4].2 * (0.0 + coefs[23] * vdot[4]) + 0.0) * flows[17];
-        power[17] = (inertias[5].2 * (0.0 + coefs[24] * vdot[5]) + 0.0) * flows[18];
-        power[18] = (inertias[6].2 * (0.0 + coefs[25] * vdot[6]) + 0.0) * flows[19];
+        power[1] = (inertias[0].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
+        power[5] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[6];
+        power[6] = (inertias[2].2 * (0.0 + vdot[3]) + 0.0) * flows[7];
+        power[15] = (inertias[3].2 * (0.0 + vdot[7]) + 0.0) * flows[16];
+        power[16] = (inertias[4].2 * (0.0 + vdot[4]) + 0.0) * flows[17];
+        power[17] = (inertias[5].2 * (0.0 + vdot[5]) + 0.0) * flows[18];
+        power[18] = (inertias[6].2 * (0.0 + vdot[6]) + 0.0) * flows[19];
     }
     if powers {
         power[0] = efforts[0] * flows[0] + efforts[1] * flows[1];

@@ -39,7 +39,14 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
         4, 5, 6, 7, 8, 9, 0, 0, 2, 2, 3, 4, 3, 4, 5, 4,
         5, 6, 13, 14, 15, 14, 15, 16, 18, 0, 0, 0, 0, 1, 1, 4,
         0, 2, 3, 4, 13, 14, 6, 0, 29, 30, 8, 9, 10, 20, 21, 22,
-        23, 9, 0, 0, 1, 3, 4, 5, 14, 15, 7, 0, 0, 1, 1, 4,
+        23, 9, 0, 1, 1, 1, 0, 1, 1, 1, 1, 1, 2, 0, 0, 1,
+        2, 1, 2, 0, 0, 1, 2, 0, 1, 1, 1, 1, 1, 1, 2, 1,
+        2, 1, 0, 1, 2, 1, 2, 1, 2, 1, 0, 1, 2, 1, 2, 1,
+        1, 46, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0, 52, 0, 1, 3, 4, 5, 14, 15,
+        7, 0, 0, 1, 1, 4,
     ],
     scatter,
     flows,
@@ -93,36 +100,36 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     v[6] += 0.0 + pval[37] * b[1] + pval[38] * b[3] + pval[39] * b[4] + pval[40] * b[5] + pval[41] * b[6] + pval[42] * b[7] + pval[43] * b[8];
     v[7] += 0.0 + pval[44] * b[1] + pval[45] * b[3] + pval[46] * b[4] + pval[47] * b[5] + pval[48] * b[6] + pval[49] * b[7] + pval[50] * b[8];
     v[8] += 0.0 + pval[51] * b[1];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[1];
-    flows[2] = coefs[2] * v[1];
+    flows[0] = v[0];
+    flows[1] = v[1];
+    flows[2] = v[1];
     flows[3] = coefs[3] * v[3];
-    flows[4] = coefs[4] * v[0];
-    flows[5] = coefs[5] * v[2];
-    flows[6] = coefs[6] * v[2];
-    flows[7] = coefs[7] * v[3];
+    flows[4] = v[0];
+    flows[5] = v[2];
+    flows[6] = v[2];
+    flows[7] = v[3];
     flows[14] = coefs[20] * v[7];
-    flows[15] = coefs[21] * v[7];
-    flows[16] = coefs[22] * v[7];
-    flows[17] = coefs[23] * v[4];
-    flows[18] = coefs[24] * v[5];
-    flows[19] = coefs[25] * v[6];
-    flows[29] = coefs[44] * v[0];
-    flows[30] = coefs[45] * v[8];
-    flows[8] = coefs[8] * v[1] + coefs[9] * v[2];
+    flows[15] = v[7];
+    flows[16] = v[7];
+    flows[17] = v[4];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[29] = v[0];
+    flows[30] = v[8];
+    flows[8] = v[1] - v[2];
     flows[9] = coefs[10] * v[2] + coefs[11] * v[3];
-    flows[10] = coefs[12] * v[3] + coefs[13] * v[4];
-    flows[11] = coefs[14] * v[1] + coefs[15] * v[2];
+    flows[10] = v[3] - v[4];
+    flows[11] = v[1] - v[2];
     flows[12] = coefs[16] * v[2] + coefs[17] * v[3];
-    flows[13] = coefs[18] * v[3] + coefs[19] * v[4];
-    flows[20] = coefs[26] * v[4] + coefs[27] * v[5];
-    flows[21] = coefs[28] * v[5] + coefs[29] * v[6];
-    flows[22] = coefs[30] * v[6] + coefs[31] * v[7];
-    flows[23] = coefs[32] * v[7] + coefs[33] * v[8];
-    flows[24] = coefs[34] * v[4] + coefs[35] * v[5];
-    flows[25] = coefs[36] * v[5] + coefs[37] * v[6];
-    flows[26] = coefs[38] * v[6] + coefs[39] * v[7];
-    flows[27] = coefs[40] * v[7] + coefs[41] * v[8];
+    flows[13] = v[3] - v[4];
+    flows[20] = v[4] - v[5];
+    flows[21] = v[5] - v[6];
+    flows[22] = v[6] + coefs[31] * v[7];
+    flows[23] = v[7] - v[8];
+    flows[24] = v[4] - v[5];
+    flows[25] = v[5] - v[6];
+    flows[26] = v[6] + coefs[39] * v[7];
+    flows[27] = v[7] - v[8];
     true
 }
 
@@ -131,14 +138,14 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 9]>::try_from(&mut ev.q[..]) else { return false; };
-    q[0] = forces[0] - coefs[0] * efforts[0] - coefs[4] * efforts[4];
-    q[1] = forces[1] - coefs[1] * efforts[1];
-    q[2] = forces[2] - coefs[5] * efforts[5];
+    q[0] = forces[0] - efforts[0] - efforts[4];
+    q[1] = forces[1] - efforts[1];
+    q[2] = forces[2] - efforts[5];
     q[3] = forces[3] - coefs[3] * efforts[3];
     q[4] = forces[4];
     q[5] = forces[5];
     q[6] = forces[6];
-    q[7] = forces[7] - coefs[20] * efforts[14] - coefs[21] * efforts[15];
+    q[7] = forces[7] - coefs[20] * efforts[14] - efforts[15];
     q[8] = forces[8];
     true
 }
@@ -433,36 +440,36 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     v[6] += 0.0 + pval[37] * b[1] + pval[38] * b[3] + pval[39] * b[4] + pval[40] * b[5] + pval[41] * b[6] + pval[42] * b[7] + pval[43] * b[8];
     v[7] += 0.0 + pval[44] * b[1] + pval[45] * b[3] + pval[46] * b[4] + pval[47] * b[5] + pval[48] * b[6] + pval[49] * b[7] + pval[50] * b[8];
     v[8] += 0.0 + pval[51] * b[1];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[1];
-    flows[2] = coefs[2] * v[1];
+    flows[0] = v[0];
+    flows[1] = v[1];
+    flows[2] = v[1];
     flows[3] = coefs[3] * v[3];
-    flows[4] = coefs[4] * v[0];
-    flows[5] = coefs[5] * v[2];
-    flows[6] = coefs[6] * v[2];
-    flows[7] = coefs[7] * v[3];
+    flows[4] = v[0];
+    flows[5] = v[2];
+    flows[6] = v[2];
+    flows[7] = v[3];
     flows[14] = coefs[20] * v[7];
-    flows[15] = coefs[21] * v[7];
-    flows[16] = coefs[22] * v[7];
-    flows[17] = coefs[23] * v[4];
-    flows[18] = coefs[24] * v[5];
-    flows[19] = coefs[25] * v[6];
-    flows[29] = coefs[44] * v[0];
-    flows[30] = coefs[45] * v[8];
-    flows[8] = coefs[8] * v[1] + coefs[9] * v[2];
+    flows[15] = v[7];
+    flows[16] = v[7];
+    flows[17] = v[4];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[29] = v[0];
+    flows[30] = v[8];
+    flows[8] = v[1] - v[2];
     flows[9] = coefs[10] * v[2] + coefs[11] * v[3];
-    flows[10] = coefs[12] * v[3] + coefs[13] * v[4];
-    flows[11] = coefs[14] * v[1] + coefs[15] * v[2];
+    flows[10] = v[3] - v[4];
+    flows[11] = v[1] - v[2];
     flows[12] = coefs[16] * v[2] + coefs[17] * v[3];
-    flows[13] = coefs[18] * v[3] + coefs[19] * v[4];
-    flows[20] = coefs[26] * v[4] + coefs[27] * v[5];
-    flows[21] = coefs[28] * v[5] + coefs[29] * v[6];
-    flows[22] = coefs[30] * v[6] + coefs[31] * v[7];
-    flows[23] = coefs[32] * v[7] + coefs[33] * v[8];
-    flows[24] = coefs[34] * v[4] + coefs[35] * v[5];
-    flows[25] = coefs[36] * v[5] + coefs[37] * v[6];
-    flows[26] = coefs[38] * v[6] + coefs[39] * v[7];
-    flows[27] = coefs[40] * v[7] + coefs[41] * v[8];
+    flows[13] = v[3] - v[4];
+    flows[20] = v[4] - v[5];
+    flows[21] = v[5] - v[6];
+    flows[22] = v[6] + coefs[31] * v[7];
+    flows[23] = v[7] - v[8];
+    flows[24] = v[4] - v[5];
+    flows[25] = v[5] - v[6];
+    flows[26] = v[6] + coefs[39] * v[7];
+    flows[27] = v[7] - v[8];
     efforts[0] = 0.0;
     efforts[1] = 0.0;
     efforts[3] = 0.0;
@@ -500,14 +507,14 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lval) = <&[f64; 52]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 9]>::try_from(&mut ev.lambda[..]) else { return None; };
-    q[0] = forces[0] - coefs[0] * efforts[0] - coefs[4] * efforts[4];
-    q[1] = forces[1] - coefs[1] * efforts[1];
-    q[2] = forces[2] - coefs[5] * efforts[5];
+    q[0] = forces[0] - efforts[0] - efforts[4];
+    q[1] = forces[1] - efforts[1];
+    q[2] = forces[2] - efforts[5];
     q[3] = forces[3] - coefs[3] * efforts[3];
     q[4] = forces[4];
     q[5] = forces[5];
     q[6] = forces[6];
-    q[7] = forces[7] - coefs[20] * efforts[14] - coefs[21] * efforts[15];
+    q[7] = forces[7] - coefs[20] * efforts[14] - efforts[15];
     q[8] = forces[8];
     c[0] = 0.0;
     c[1] = 0.0;

@@ -42,8 +42,13 @@ pub static FULL: Kernel = Kernel {
         19, 19, 19, 20, 20, 20, 21, 21, 21, 22, 24, 24, 25, 25, 25, 26,
         39, 6, 10, 16, 23, 4, 0, 28, 2, 0, 3, 7, 11, 12, 13, 14,
         17, 18, 19, 20, 21, 24, 25, 13, 0, 0, 0, 0, 1, 1, 2, 2,
-        4, 4, 5, 5, 8, 8, 9, 9, 15, 15, 22, 22, 18, 3, 12, 13,
-        14, 16, 17, 18, 19, 20, 21, 23, 24, 25, 13, 0,
+        4, 4, 5, 5, 8, 8, 9, 9, 15, 15, 22, 22, 18, 1, 1, 1,
+        1, 1, 0, 1, 1, 2, 0, 1, 2, 0, 1, 0, 1, 1, 2, 0,
+        1, 2, 0, 1, 0, 0, 2, 1, 2, 1, 2, 2, 2, 1, 1, 0,
+        0, 2, 1, 2, 1, 2, 2, 2, 1, 0, 0, 2, 0, 0, 2, 1,
+        51, 1, 1, 1, 1, 1, 1, 1, 7, 1, 1, 1, 1, 1, 1, 1,
+        7, 0, 3, 12, 13, 14, 16, 17, 18, 19, 20, 21, 23, 24, 25, 13,
+        0,
     ],
     scatter,
     flows,
@@ -90,40 +95,40 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&mut [f64; 7]>::try_from(&mut ev.v[..]) else { return false; };
     let Ok(flows) = <&mut [f64; 29]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 29]>::try_from(&mut ev.efforts[..]) else { return false; };
-    v[0] = 0.0 + nval[0] * wv[0];
-    v[1] = 0.0 + nval[1] * wv[1];
-    v[2] = 0.0 + nval[2] * wv[2];
-    v[3] = 0.0 + nval[3] * wv[3];
-    v[4] = 0.0 + nval[4] * wv[4];
-    v[5] = 0.0 + nval[5] * wv[5];
-    v[6] = 0.0 + nval[6] * wv[6];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[2];
-    flows[2] = coefs[2] * v[1];
-    flows[3] = coefs[3] * v[0];
-    flows[5] = coefs[6] * v[3];
-    flows[9] = coefs[15] * v[4];
-    flows[12] = coefs[22] * v[5];
-    flows[16] = coefs[30] * v[3];
-    flows[17] = coefs[31] * v[3];
-    flows[18] = coefs[32] * v[5];
-    flows[19] = coefs[33] * v[6];
-    flows[23] = coefs[41] * v[4];
-    flows[24] = coefs[42] * v[4];
-    flows[25] = coefs[43] * v[6];
-    flows[28] = coefs[50] * v[6];
-    flows[4] = coefs[4] * v[0] + coefs[5] * v[1];
-    flows[8] = coefs[13] * v[0] + coefs[14] * v[1];
-    flows[14] = coefs[26] * v[5] + coefs[27] * v[1];
-    flows[15] = coefs[28] * v[5] + coefs[29] * v[1];
-    flows[21] = coefs[37] * v[6] + coefs[38] * v[1];
-    flows[22] = coefs[39] * v[6] + coefs[40] * v[1];
-    flows[6] = 0.0 + coefs[7] * v[3] + coefs[8] * v[2] + coefs[9] * v[1];
-    flows[7] = 0.0 + coefs[10] * v[3] + coefs[11] * v[2] + coefs[12] * v[1];
-    flows[10] = 0.0 + coefs[16] * v[4] + coefs[17] * v[2] + coefs[18] * v[1];
-    flows[11] = 0.0 + coefs[19] * v[4] + coefs[20] * v[2] + coefs[21] * v[1];
-    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] + coefs[25] * v[0];
-    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] + coefs[36] * v[0];
+    v[0] = 0.0 + wv[0];
+    v[1] = 0.0 + wv[1];
+    v[2] = 0.0 + wv[2];
+    v[3] = 0.0 + wv[3];
+    v[4] = 0.0 + wv[4];
+    v[5] = 0.0 + wv[5];
+    v[6] = 0.0 + wv[6];
+    flows[0] = v[0];
+    flows[1] = v[2];
+    flows[2] = v[1];
+    flows[3] = v[0];
+    flows[5] = v[3];
+    flows[9] = v[4];
+    flows[12] = v[5];
+    flows[16] = -v[3];
+    flows[17] = -v[3];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[23] = -v[4];
+    flows[24] = -v[4];
+    flows[25] = v[6];
+    flows[28] = v[6];
+    flows[4] = v[0] + coefs[5] * v[1];
+    flows[8] = v[0] + coefs[14] * v[1];
+    flows[14] = v[5] - v[1];
+    flows[15] = v[5] - v[1];
+    flows[21] = v[6] - v[1];
+    flows[22] = v[6] - v[1];
+    flows[6] = 0.0 + v[3] - v[2] + coefs[9] * v[1];
+    flows[7] = 0.0 + v[3] - v[2] + coefs[12] * v[1];
+    flows[10] = 0.0 + v[4] - v[2] + coefs[18] * v[1];
+    flows[11] = 0.0 + v[4] - v[2] + coefs[21] * v[1];
+    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] - v[0];
+    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] - v[0];
     efforts[6] = springs[0].3 + springs[0].2 * delta[6];
     efforts[10] = springs[1].3 + springs[1].2 * delta[10];
     efforts[7] = dampers[0].1 * scale[7] * flows[7];
@@ -136,13 +141,13 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return false; };
-    q[0] = forces[0] - coefs[3] * efforts[3] - coefs[25] * efforts[13] - coefs[36] * efforts[20];
-    q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] - coefs[27] * efforts[14] - coefs[35] * efforts[20] - coefs[38] * efforts[21];
-    q[2] = forces[2] - coefs[8] * efforts[6] - coefs[11] * efforts[7] - coefs[17] * efforts[10] - coefs[20] * efforts[11];
-    q[3] = forces[3] - coefs[7] * efforts[6] - coefs[10] * efforts[7] - coefs[30] * efforts[16] - coefs[31] * efforts[17];
-    q[4] = forces[4] - coefs[16] * efforts[10] - coefs[19] * efforts[11] - coefs[41] * efforts[23] - coefs[42] * efforts[24];
-    q[5] = forces[5] - coefs[22] * efforts[12] - coefs[23] * efforts[13] - coefs[26] * efforts[14] - coefs[32] * efforts[18];
-    q[6] = forces[6] - coefs[33] * efforts[19] - coefs[34] * efforts[20] - coefs[37] * efforts[21] - coefs[43] * efforts[25];
+    q[0] = forces[0] - efforts[3] + efforts[13] + efforts[20];
+    q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] + efforts[14] - coefs[35] * efforts[20] + efforts[21];
+    q[2] = forces[2] + efforts[6] + efforts[7] + efforts[10] + efforts[11];
+    q[3] = forces[3] - efforts[6] - efforts[7] + efforts[16] + efforts[17];
+    q[4] = forces[4] - efforts[10] - efforts[11] + efforts[23] + efforts[24];
+    q[5] = forces[5] - efforts[12] - coefs[23] * efforts[13] - efforts[14] - efforts[18];
+    q[6] = forces[6] - efforts[19] - coefs[34] * efforts[20] - efforts[21] - efforts[25];
     true
 }
 
@@ -155,13 +160,13 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return false; };
     let Ok(inv) = <&[f64; 7]>::try_from(&layout.mdd_envelope.inv_diag()[..]) else { return false; };
     let Ok(g) = <&mut [f64; 7]>::try_from(&mut ev.gathered[..]) else { return false; };
-    rhs[0] = 0.0 + ntval[0] * q[0];
-    rhs[1] = 0.0 + ntval[1] * q[1];
-    rhs[2] = 0.0 + ntval[2] * q[2];
-    rhs[3] = 0.0 + ntval[3] * q[3];
-    rhs[4] = 0.0 + ntval[4] * q[4];
-    rhs[5] = 0.0 + ntval[5] * q[5];
-    rhs[6] = 0.0 + ntval[6] * q[6];
+    rhs[0] = 0.0 + q[0];
+    rhs[1] = 0.0 + q[1];
+    rhs[2] = 0.0 + q[2];
+    rhs[3] = 0.0 + q[3];
+    rhs[4] = 0.0 + q[4];
+    rhs[5] = 0.0 + q[5];
+    rhs[6] = 0.0 + q[6];
     g[0] = rhs[0];
     g[1] = rhs[1];
     g[2] = rhs[2];
@@ -190,13 +195,13 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     rhs[4] = g[4];
     rhs[5] = g[5];
     rhs[6] = g[6];
-    vdot[0] = 0.0 + nval[0] * rhs[0];
-    vdot[1] = 0.0 + nval[1] * rhs[1];
-    vdot[2] = 0.0 + nval[2] * rhs[2];
-    vdot[3] = 0.0 + nval[3] * rhs[3];
-    vdot[4] = 0.0 + nval[4] * rhs[4];
-    vdot[5] = 0.0 + nval[5] * rhs[5];
-    vdot[6] = 0.0 + nval[6] * rhs[6];
+    vdot[0] = 0.0 + rhs[0];
+    vdot[1] = 0.0 + rhs[1];
+    vdot[2] = 0.0 + rhs[2];
+    vdot[3] = 0.0 + rhs[3];
+    vdot[4] = 0.0 + rhs[4];
+    vdot[5] = 0.0 + rhs[5];
+    vdot[6] = 0.0 + rhs[6];
     true
 }
 
@@ -265,15 +270,15 @@ fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(vdot) = <&[f64; 7]>::try_from(&ev.vdot[..]) else { return false; };
     let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
-    power[0] = (inertias[0].2 * (0.0 + coefs[0] * vdot[0]) + 0.0) * flows[0];
-    power[1] = (inertias[1].2 * (0.0 + coefs[1] * vdot[2]) + 0.0) * flows[1];
-    power[2] = (inertias[2].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
-    power[4] = (inertias[3].2 * (0.0 + coefs[4] * vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
-    power[5] = (inertias[4].2 * (0.0 + coefs[6] * vdot[3]) + 0.0) * flows[5];
-    power[8] = (inertias[5].2 * (0.0 + coefs[13] * vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
-    power[9] = (inertias[6].2 * (0.0 + coefs[15] * vdot[4]) + 0.0) * flows[9];
-    power[15] = (inertias[7].2 * (0.0 + coefs[28] * vdot[5] + coefs[29] * vdot[1]) + 0.0) * flows[15];
-    power[22] = (inertias[8].2 * (0.0 + coefs[39] * vdot[6] + coefs[40] * vdot[1]) + 0.0) * flows[22];
+    power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
+    power[1] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[1];
+    power[2] = (inertias[2].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
+    power[4] = (inertias[3].2 * (0.0 + vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+    power[5] = (inertias[4].2 * (0.0 + vdot[3]) + 0.0) * flows[5];
+    power[8] = (inertias[5].2 * (0.0 + vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+    power[9] = (inertias[6].2 * (0.0 + vdot[4]) + 0.0) * flows[9];
+    power[15] = (inertias[7].2 * (0.0 + vdot[5] - vdot[1]) + 0.0) * flows[15];
+    power[22] = (inertias[8].2 * (0.0 + vdot[6] - vdot[1]) + 0.0) * flows[22];
     true
 }
 
@@ -326,40 +331,40 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     delta[10] = x[8];
     delta[16] = x[9];
     delta[23] = x[10];
-    v[0] = 0.0 + nval[0] * wv[0];
-    v[1] = 0.0 + nval[1] * wv[1];
-    v[2] = 0.0 + nval[2] * wv[2];
-    v[3] = 0.0 + nval[3] * wv[3];
-    v[4] = 0.0 + nval[4] * wv[4];
-    v[5] = 0.0 + nval[5] * wv[5];
-    v[6] = 0.0 + nval[6] * wv[6];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[2];
-    flows[2] = coefs[2] * v[1];
-    flows[3] = coefs[3] * v[0];
-    flows[5] = coefs[6] * v[3];
-    flows[9] = coefs[15] * v[4];
-    flows[12] = coefs[22] * v[5];
-    flows[16] = coefs[30] * v[3];
-    flows[17] = coefs[31] * v[3];
-    flows[18] = coefs[32] * v[5];
-    flows[19] = coefs[33] * v[6];
-    flows[23] = coefs[41] * v[4];
-    flows[24] = coefs[42] * v[4];
-    flows[25] = coefs[43] * v[6];
-    flows[28] = coefs[50] * v[6];
-    flows[4] = coefs[4] * v[0] + coefs[5] * v[1];
-    flows[8] = coefs[13] * v[0] + coefs[14] * v[1];
-    flows[14] = coefs[26] * v[5] + coefs[27] * v[1];
-    flows[15] = coefs[28] * v[5] + coefs[29] * v[1];
-    flows[21] = coefs[37] * v[6] + coefs[38] * v[1];
-    flows[22] = coefs[39] * v[6] + coefs[40] * v[1];
-    flows[6] = 0.0 + coefs[7] * v[3] + coefs[8] * v[2] + coefs[9] * v[1];
-    flows[7] = 0.0 + coefs[10] * v[3] + coefs[11] * v[2] + coefs[12] * v[1];
-    flows[10] = 0.0 + coefs[16] * v[4] + coefs[17] * v[2] + coefs[18] * v[1];
-    flows[11] = 0.0 + coefs[19] * v[4] + coefs[20] * v[2] + coefs[21] * v[1];
-    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] + coefs[25] * v[0];
-    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] + coefs[36] * v[0];
+    v[0] = 0.0 + wv[0];
+    v[1] = 0.0 + wv[1];
+    v[2] = 0.0 + wv[2];
+    v[3] = 0.0 + wv[3];
+    v[4] = 0.0 + wv[4];
+    v[5] = 0.0 + wv[5];
+    v[6] = 0.0 + wv[6];
+    flows[0] = v[0];
+    flows[1] = v[2];
+    flows[2] = v[1];
+    flows[3] = v[0];
+    flows[5] = v[3];
+    flows[9] = v[4];
+    flows[12] = v[5];
+    flows[16] = -v[3];
+    flows[17] = -v[3];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[23] = -v[4];
+    flows[24] = -v[4];
+    flows[25] = v[6];
+    flows[28] = v[6];
+    flows[4] = v[0] + coefs[5] * v[1];
+    flows[8] = v[0] + coefs[14] * v[1];
+    flows[14] = v[5] - v[1];
+    flows[15] = v[5] - v[1];
+    flows[21] = v[6] - v[1];
+    flows[22] = v[6] - v[1];
+    flows[6] = 0.0 + v[3] - v[2] + coefs[9] * v[1];
+    flows[7] = 0.0 + v[3] - v[2] + coefs[12] * v[1];
+    flows[10] = 0.0 + v[4] - v[2] + coefs[18] * v[1];
+    flows[11] = 0.0 + v[4] - v[2] + coefs[21] * v[1];
+    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] - v[0];
+    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] - v[0];
     efforts[6] = springs[0].3 + springs[0].2 * delta[6];
     efforts[10] = springs[1].3 + springs[1].2 * delta[10];
     efforts[7] = dampers[0].1 * scale[7] * flows[7];
@@ -405,13 +410,13 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(lval) = <&[f64; 0]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 0]>::try_from(&mut ev.lambda[..]) else { return None; };
-    q[0] = forces[0] - coefs[3] * efforts[3] - coefs[25] * efforts[13] - coefs[36] * efforts[20];
-    q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] - coefs[27] * efforts[14] - coefs[35] * efforts[20] - coefs[38] * efforts[21];
-    q[2] = forces[2] - coefs[8] * efforts[6] - coefs[11] * efforts[7] - coefs[17] * efforts[10] - coefs[20] * efforts[11];
-    q[3] = forces[3] - coefs[7] * efforts[6] - coefs[10] * efforts[7] - coefs[30] * efforts[16] - coefs[31] * efforts[17];
-    q[4] = forces[4] - coefs[16] * efforts[10] - coefs[19] * efforts[11] - coefs[41] * efforts[23] - coefs[42] * efforts[24];
-    q[5] = forces[5] - coefs[22] * efforts[12] - coefs[23] * efforts[13] - coefs[26] * efforts[14] - coefs[32] * efforts[18];
-    q[6] = forces[6] - coefs[33] * efforts[19] - coefs[34] * efforts[20] - coefs[37] * efforts[21] - coefs[43] * efforts[25];
+    q[0] = forces[0] - efforts[3] + efforts[13] + efforts[20];
+    q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] + efforts[14] - coefs[35] * efforts[20] + efforts[21];
+    q[2] = forces[2] + efforts[6] + efforts[7] + efforts[10] + efforts[11];
+    q[3] = forces[3] - efforts[6] - efforts[7] + efforts[16] + efforts[17];
+    q[4] = forces[4] - efforts[10] - efforts[11] + efforts[23] + efforts[24];
+    q[5] = forces[5] - efforts[12] - coefs[23] * efforts[13] - efforts[14] - efforts[18];
+    q[6] = forces[6] - efforts[19] - coefs[34] * efforts[20] - efforts[21] - efforts[25];
     q_laws[0] = q[0];
     q_laws[1] = q[1];
     q_laws[2] = q[2];
@@ -419,14 +424,14 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     q_laws[4] = q[4];
     q_laws[5] = q[5];
     q_laws[6] = q[6];
-    q[6] += coefs[50] * inputs[0];
-    rhs[0] = 0.0 + ntval[0] * q[0];
-    rhs[1] = 0.0 + ntval[1] * q[1];
-    rhs[2] = 0.0 + ntval[2] * q[2];
-    rhs[3] = 0.0 + ntval[3] * q[3];
-    rhs[4] = 0.0 + ntval[4] * q[4];
-    rhs[5] = 0.0 + ntval[5] * q[5];
-    rhs[6] = 0.0 + ntval[6] * q[6];
+    q[6] += inputs[0];
+    rhs[0] = 0.0 + q[0];
+    rhs[1] = 0.0 + q[1];
+    rhs[2] = 0.0 + q[2];
+    rhs[3] = 0.0 + q[3];
+    rhs[4] = 0.0 + q[4];
+    rhs[5] = 0.0 + q[5];
+    rhs[6] = 0.0 + q[6];
     g[0] = rhs[0];
     g[1] = rhs[1];
     g[2] = rhs[2];
@@ -455,13 +460,13 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     rhs[4] = g[4];
     rhs[5] = g[5];
     rhs[6] = g[6];
-    vdot[0] = 0.0 + nval[0] * rhs[0];
-    vdot[1] = 0.0 + nval[1] * rhs[1];
-    vdot[2] = 0.0 + nval[2] * rhs[2];
-    vdot[3] = 0.0 + nval[3] * rhs[3];
-    vdot[4] = 0.0 + nval[4] * rhs[4];
-    vdot[5] = 0.0 + nval[5] * rhs[5];
-    vdot[6] = 0.0 + nval[6] * rhs[6];
+    vdot[0] = 0.0 + rhs[0];
+    vdot[1] = 0.0 + rhs[1];
+    vdot[2] = 0.0 + rhs[2];
+    vdot[3] = 0.0 + rhs[3];
+    vdot[4] = 0.0 + rhs[4];
+    vdot[5] = 0.0 + rhs[5];
+    vdot[6] = 0.0 + rhs[6];
     let mut change: f64 = 0.0;
     Some(change)
 }
@@ -493,15 +498,15 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     dx[9] = flows[16];
     dx[10] = flows[23];
     if powers && storage {
-        power[0] = (inertias[0].2 * (0.0 + coefs[0] * vdot[0]) + 0.0) * flows[0];
-        power[1] = (inertias[1].2 * (0.0 + coefs[1] * vdot[2]) + 0.0) * flows[1];
-        power[2] = (inertias[2].2 * (0.0 + coefs[2] * vdot[1]) + 0.0) * flows[2];
-        power[4] = (inertias[3].2 * (0.0 + coefs[4] * vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
-        power[5] = (inertias[4].2 * (0.0 + coefs[6] * vdot[3]) + 0.0) * flows[5];
-        power[8] = (inertias[5].2 * (0.0 + coefs[13] * vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
-        power[9] = (inertias[6].2 * (0.0 + coefs[15] * vdot[4]) + 0.0) * flows[9];
-        power[15] = (inertias[7].2 * (0.0 + coefs[28] * vdot[5] + coefs[29] * vdot[1]) + 0.0) * flows[15];
-        power[22] = (inertias[8].2 * (0.0 + coefs[39] * vdot[6] + coefs[40] * vdot[1]) + 0.0) * flows[22];
+        power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
+        power[1] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[1];
+        power[2] = (inertias[2].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
+        power[4] = (inertias[3].2 * (0.0 + vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+        power[5] = (inertias[4].2 * (0.0 + vdot[3]) + 0.0) * flows[5];
+        power[8] = (inertias[5].2 * (0.0 + vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+        power[9] = (inertias[6].2 * (0.0 + vdot[4]) + 0.0) * flows[9];
+        power[15] = (inertias[7].2 * (0.0 + vdot[5] - vdot[1]) + 0.0) * flows[15];
+        power[22] = (inertias[8].2 * (0.0 + vdot[6] - vdot[1]) + 0.0) * flows[22];
     }
     if powers {
         power[3] = efforts[3] * flows[3];

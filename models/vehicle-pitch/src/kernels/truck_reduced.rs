@@ -37,8 +37,13 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
         0, 1, 2, 3, 4, 5, 6, 3, 3, 4, 12, 12, 13, 14, 14, 15,
         19, 19, 20, 20, 20, 21, 21, 21, 22, 18, 0, 0, 28, 2, 0, 3,
         12, 14, 19, 20, 21, 6, 0, 6, 10, 26, 16, 23, 5, 0, 0, 4,
-        4, 8, 8, 15, 15, 22, 22, 10, 3, 12, 13, 14, 16, 17, 18, 19,
-        20, 21, 23, 24, 25, 13, 0,
+        4, 8, 8, 15, 15, 22, 22, 10, 1, 1, 1, 1, 1, 0, 1, 1,
+        2, 0, 1, 2, 0, 1, 0, 1, 1, 2, 0, 1, 2, 0, 1, 0,
+        0, 2, 1, 2, 1, 2, 2, 2, 1, 1, 0, 0, 2, 1, 2, 1,
+        2, 2, 2, 1, 0, 0, 2, 0, 0, 2, 1, 51, 0, 1, 1, 3,
+        0, 1, 1, 3, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        0, 2, 2, 15, 3, 12, 13, 14, 16, 17, 18, 19, 20, 21, 23, 24,
+        25, 13, 0,
     ],
     scatter,
     flows,
@@ -81,40 +86,40 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     v[2] = 0.0;
     v[3] = 0.0;
     v[4] = 0.0;
-    v[5] = 0.0 + nval[1] * wv[0];
-    v[6] = 0.0 + nval[2] * wv[1];
-    v[0] += 0.0 + pval[0] * b[0] + pval[1] * b[1] + pval[2] * b[2] + pval[3] * b[3] + pval[4] * b[4];
+    v[5] = 0.0 + wv[0];
+    v[6] = 0.0 + wv[1];
+    v[0] += 0.0 + pval[0] * b[0] + pval[1] * b[1] - b[2] + pval[3] * b[3] + pval[4] * b[4];
     v[1] += 0.0 + pval[5] * b[0] + pval[6] * b[1] + pval[7] * b[3] + pval[8] * b[4];
     v[2] += 0.0 + pval[9] * b[0] + pval[10] * b[1] + pval[11] * b[3] + pval[12] * b[4];
-    v[3] += 0.0 + pval[13] * b[3];
-    v[4] += 0.0 + pval[14] * b[4];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[2];
-    flows[2] = coefs[2] * v[1];
-    flows[3] = coefs[3] * v[0];
-    flows[5] = coefs[6] * v[3];
-    flows[9] = coefs[15] * v[4];
-    flows[12] = coefs[22] * v[5];
-    flows[16] = coefs[30] * v[3];
-    flows[17] = coefs[31] * v[3];
-    flows[18] = coefs[32] * v[5];
-    flows[19] = coefs[33] * v[6];
-    flows[23] = coefs[41] * v[4];
-    flows[24] = coefs[42] * v[4];
-    flows[25] = coefs[43] * v[6];
-    flows[28] = coefs[50] * v[6];
-    flows[4] = coefs[4] * v[0] + coefs[5] * v[1];
-    flows[8] = coefs[13] * v[0] + coefs[14] * v[1];
-    flows[14] = coefs[26] * v[5] + coefs[27] * v[1];
-    flows[15] = coefs[28] * v[5] + coefs[29] * v[1];
-    flows[21] = coefs[37] * v[6] + coefs[38] * v[1];
-    flows[22] = coefs[39] * v[6] + coefs[40] * v[1];
-    flows[6] = 0.0 + coefs[7] * v[3] + coefs[8] * v[2] + coefs[9] * v[1];
-    flows[7] = 0.0 + coefs[10] * v[3] + coefs[11] * v[2] + coefs[12] * v[1];
-    flows[10] = 0.0 + coefs[16] * v[4] + coefs[17] * v[2] + coefs[18] * v[1];
-    flows[11] = 0.0 + coefs[19] * v[4] + coefs[20] * v[2] + coefs[21] * v[1];
-    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] + coefs[25] * v[0];
-    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] + coefs[36] * v[0];
+    v[3] += 0.0 - b[3];
+    v[4] += 0.0 - b[4];
+    flows[0] = v[0];
+    flows[1] = v[2];
+    flows[2] = v[1];
+    flows[3] = v[0];
+    flows[5] = v[3];
+    flows[9] = v[4];
+    flows[12] = v[5];
+    flows[16] = -v[3];
+    flows[17] = -v[3];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[23] = -v[4];
+    flows[24] = -v[4];
+    flows[25] = v[6];
+    flows[28] = v[6];
+    flows[4] = v[0] + coefs[5] * v[1];
+    flows[8] = v[0] + coefs[14] * v[1];
+    flows[14] = v[5] - v[1];
+    flows[15] = v[5] - v[1];
+    flows[21] = v[6] - v[1];
+    flows[22] = v[6] - v[1];
+    flows[6] = 0.0 + v[3] - v[2] + coefs[9] * v[1];
+    flows[7] = 0.0 + v[3] - v[2] + coefs[12] * v[1];
+    flows[10] = 0.0 + v[4] - v[2] + coefs[18] * v[1];
+    flows[11] = 0.0 + v[4] - v[2] + coefs[21] * v[1];
+    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] - v[0];
+    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] - v[0];
     true
 }
 
@@ -123,13 +128,13 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return false; };
-    q[0] = forces[0] - coefs[3] * efforts[3] - coefs[36] * efforts[20];
-    q[1] = forces[1] - coefs[27] * efforts[14] - coefs[35] * efforts[20] - coefs[38] * efforts[21];
+    q[0] = forces[0] - efforts[3] + efforts[20];
+    q[1] = forces[1] + efforts[14] - coefs[35] * efforts[20] + efforts[21];
     q[2] = forces[2];
     q[3] = forces[3];
     q[4] = forces[4];
-    q[5] = forces[5] - coefs[22] * efforts[12] - coefs[26] * efforts[14];
-    q[6] = forces[6] - coefs[33] * efforts[19] - coefs[34] * efforts[20] - coefs[37] * efforts[21];
+    q[5] = forces[5] - efforts[12] - efforts[14];
+    q[6] = forces[6] - efforts[19] - coefs[34] * efforts[20] - efforts[21];
     true
 }
 
@@ -140,8 +145,8 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(q) = <&[f64; 7]>::try_from(&ev.q[..]) else { return false; };
     let Ok(rhs) = <&mut [f64; 2]>::try_from(&mut ev.rhs[..]) else { return false; };
     let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return false; };
-    rhs[0] = 0.0 + ntval[0] * q[0] + ntval[1] * q[5];
-    rhs[1] = 0.0 + ntval[2] * q[6];
+    rhs[0] = 0.0 + ntval[0] * q[0] + q[5];
+    rhs[1] = 0.0 + q[6];
     rhs[0] *= mdd[0];
     rhs[1] *= mdd[3];
     vdot[0] = 0.0 + nval[0] * rhs[0];
@@ -149,8 +154,8 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     vdot[2] = 0.0;
     vdot[3] = 0.0;
     vdot[4] = 0.0;
-    vdot[5] = 0.0 + nval[1] * rhs[0];
-    vdot[6] = 0.0 + nval[2] * rhs[1];
+    vdot[5] = 0.0 + rhs[0];
+    vdot[6] = 0.0 + rhs[1];
     true
 }
 
@@ -224,11 +229,11 @@ fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(vdot) = <&[f64; 7]>::try_from(&ev.vdot[..]) else { return false; };
     let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
-    power[0] = (inertias[0].2 * (0.0 + coefs[0] * vdot[0]) + 0.0) * flows[0];
-    power[4] = (inertias[1].2 * (0.0 + coefs[4] * vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
-    power[8] = (inertias[2].2 * (0.0 + coefs[13] * vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
-    power[15] = (inertias[3].2 * (0.0 + coefs[28] * vdot[5] + coefs[29] * vdot[1]) + 0.0) * flows[15];
-    power[22] = (inertias[4].2 * (0.0 + coefs[39] * vdot[6] + coefs[40] * vdot[1]) + 0.0) * flows[22];
+    power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
+    power[4] = (inertias[1].2 * (0.0 + vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+    power[8] = (inertias[2].2 * (0.0 + vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+    power[15] = (inertias[3].2 * (0.0 + vdot[5] - vdot[1]) + 0.0) * flows[15];
+    power[22] = (inertias[4].2 * (0.0 + vdot[6] - vdot[1]) + 0.0) * flows[22];
     true
 }
 
@@ -270,40 +275,40 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     v[2] = 0.0;
     v[3] = 0.0;
     v[4] = 0.0;
-    v[5] = 0.0 + nval[1] * wv[0];
-    v[6] = 0.0 + nval[2] * wv[1];
-    v[0] += 0.0 + pval[0] * b[0] + pval[1] * b[1] + pval[2] * b[2] + pval[3] * b[3] + pval[4] * b[4];
+    v[5] = 0.0 + wv[0];
+    v[6] = 0.0 + wv[1];
+    v[0] += 0.0 + pval[0] * b[0] + pval[1] * b[1] - b[2] + pval[3] * b[3] + pval[4] * b[4];
     v[1] += 0.0 + pval[5] * b[0] + pval[6] * b[1] + pval[7] * b[3] + pval[8] * b[4];
     v[2] += 0.0 + pval[9] * b[0] + pval[10] * b[1] + pval[11] * b[3] + pval[12] * b[4];
-    v[3] += 0.0 + pval[13] * b[3];
-    v[4] += 0.0 + pval[14] * b[4];
-    flows[0] = coefs[0] * v[0];
-    flows[1] = coefs[1] * v[2];
-    flows[2] = coefs[2] * v[1];
-    flows[3] = coefs[3] * v[0];
-    flows[5] = coefs[6] * v[3];
-    flows[9] = coefs[15] * v[4];
-    flows[12] = coefs[22] * v[5];
-    flows[16] = coefs[30] * v[3];
-    flows[17] = coefs[31] * v[3];
-    flows[18] = coefs[32] * v[5];
-    flows[19] = coefs[33] * v[6];
-    flows[23] = coefs[41] * v[4];
-    flows[24] = coefs[42] * v[4];
-    flows[25] = coefs[43] * v[6];
-    flows[28] = coefs[50] * v[6];
-    flows[4] = coefs[4] * v[0] + coefs[5] * v[1];
-    flows[8] = coefs[13] * v[0] + coefs[14] * v[1];
-    flows[14] = coefs[26] * v[5] + coefs[27] * v[1];
-    flows[15] = coefs[28] * v[5] + coefs[29] * v[1];
-    flows[21] = coefs[37] * v[6] + coefs[38] * v[1];
-    flows[22] = coefs[39] * v[6] + coefs[40] * v[1];
-    flows[6] = 0.0 + coefs[7] * v[3] + coefs[8] * v[2] + coefs[9] * v[1];
-    flows[7] = 0.0 + coefs[10] * v[3] + coefs[11] * v[2] + coefs[12] * v[1];
-    flows[10] = 0.0 + coefs[16] * v[4] + coefs[17] * v[2] + coefs[18] * v[1];
-    flows[11] = 0.0 + coefs[19] * v[4] + coefs[20] * v[2] + coefs[21] * v[1];
-    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] + coefs[25] * v[0];
-    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] + coefs[36] * v[0];
+    v[3] += 0.0 - b[3];
+    v[4] += 0.0 - b[4];
+    flows[0] = v[0];
+    flows[1] = v[2];
+    flows[2] = v[1];
+    flows[3] = v[0];
+    flows[5] = v[3];
+    flows[9] = v[4];
+    flows[12] = v[5];
+    flows[16] = -v[3];
+    flows[17] = -v[3];
+    flows[18] = v[5];
+    flows[19] = v[6];
+    flows[23] = -v[4];
+    flows[24] = -v[4];
+    flows[25] = v[6];
+    flows[28] = v[6];
+    flows[4] = v[0] + coefs[5] * v[1];
+    flows[8] = v[0] + coefs[14] * v[1];
+    flows[14] = v[5] - v[1];
+    flows[15] = v[5] - v[1];
+    flows[21] = v[6] - v[1];
+    flows[22] = v[6] - v[1];
+    flows[6] = 0.0 + v[3] - v[2] + coefs[9] * v[1];
+    flows[7] = 0.0 + v[3] - v[2] + coefs[12] * v[1];
+    flows[10] = 0.0 + v[4] - v[2] + coefs[18] * v[1];
+    flows[11] = 0.0 + v[4] - v[2] + coefs[21] * v[1];
+    flows[13] = 0.0 + coefs[23] * v[5] + coefs[24] * v[1] - v[0];
+    flows[20] = 0.0 + coefs[34] * v[6] + coefs[35] * v[1] - v[0];
     efforts[3] = 0.0;
     efforts[12] = 0.0;
     efforts[13] = 0.0;
@@ -343,13 +348,13 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(lval) = <&[f64; 22]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 5]>::try_from(&mut ev.lambda[..]) else { return None; };
-    q[0] = forces[0] - coefs[3] * efforts[3] - coefs[36] * efforts[20];
-    q[1] = forces[1] - coefs[27] * efforts[14] - coefs[35] * efforts[20] - coefs[38] * efforts[21];
+    q[0] = forces[0] - efforts[3] + efforts[20];
+    q[1] = forces[1] + efforts[14] - coefs[35] * efforts[20] + efforts[21];
     q[2] = forces[2];
     q[3] = forces[3];
     q[4] = forces[4];
-    q[5] = forces[5] - coefs[22] * efforts[12] - coefs[26] * efforts[14];
-    q[6] = forces[6] - coefs[33] * efforts[19] - coefs[34] * efforts[20] - coefs[37] * efforts[21];
+    q[5] = forces[5] - efforts[12] - efforts[14];
+    q[6] = forces[6] - efforts[19] - coefs[34] * efforts[20] - efforts[21];
     q_laws[0] = q[0];
     q_laws[1] = q[1];
     q_laws[2] = q[2];
@@ -357,9 +362,9 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     q_laws[4] = q[4];
     q_laws[5] = q[5];
     q_laws[6] = q[6];
-    q[6] += coefs[50] * inputs[0];
-    rhs[0] = 0.0 + ntval[0] * q[0] + ntval[1] * q[5];
-    rhs[1] = 0.0 + ntval[2] * q[6];
+    q[6] += inputs[0];
+    rhs[0] = 0.0 + ntval[0] * q[0] + q[5];
+    rhs[1] = 0.0 + q[6];
     rhs[0] *= mdd[0];
     rhs[1] *= mdd[3];
     vdot[0] = 0.0 + nval[0] * rhs[0];
@@ -367,8 +372,8 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     vdot[2] = 0.0;
     vdot[3] = 0.0;
     vdot[4] = 0.0;
-    vdot[5] = 0.0 + nval[1] * rhs[0];
-    vdot[6] = 0.0 + nval[2] * rhs[1];
+    vdot[5] = 0.0 + rhs[0];
+    vdot[6] = 0.0 + rhs[1];
     let mut change: f64 = 0.0;
     if constraint_forces {
         resid[0] = 0.0 + mval[0] * vdot[0] + mval[1] * vdot[1] - q[0];
@@ -414,11 +419,11 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     if powers && storage {
-        power[0] = (inertias[0].2 * (0.0 + coefs[0] * vdot[0]) + 0.0) * flows[0];
-        power[4] = (inertias[1].2 * (0.0 + coefs[4] * vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
-        power[8] = (inertias[2].2 * (0.0 + coefs[13] * vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
-        power[15] = (inertias[3].2 * (0.0 + coefs[28] * vdot[5] + coefs[29] * vdot[1]) + 0.0) * flows[15];
-        power[22] = (inertias[4].2 * (0.0 + coefs[39] * vdot[6] + coefs[40] * vdot[1]) + 0.0) * flows[22];
+        power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
+        power[4] = (inertias[1].2 * (0.0 + vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+        power[8] = (inertias[2].2 * (0.0 + vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+        power[15] = (inertias[3].2 * (0.0 + vdot[5] - vdot[1]) + 0.0) * flows[15];
+        power[22] = (inertias[4].2 * (0.0 + vdot[6] - vdot[1]) + 0.0) * flows[22];
     }
     if powers {
         power[3] = efforts[3] * flows[3];
