@@ -502,8 +502,12 @@ impl Simulation {
                             .map_err(|e| fail(e, ts))?;
                     }
                     let [k0, k1, k2, k3] = &self.k;
-                    for (i, x) in self.x.iter_mut().enumerate() {
-                        *x = self.x0[i] + h / 6.0 * (k0[i] + 2.0 * k1[i] + 2.0 * k2[i] + k3[i]);
+                    let h6 = h / 6.0;
+                    // Zipped, not indexed: no bounds checks, and the loop vectorizes (the
+                    // same operations per state).
+                    let ks = k0.iter().zip(k1).zip(k2).zip(k3);
+                    for ((x, x0), (((a, b), c), d)) in self.x.iter_mut().zip(&self.x0).zip(ks) {
+                        *x = x0 + h6 * (a + 2.0 * b + 2.0 * c + d);
                     }
                 }
             }

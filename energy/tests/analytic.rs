@@ -278,6 +278,53 @@ fn a_pendulum_on_a_modulated_transformer_conserves_energy() {
     );
 }
 
+/// The pendulum with its second row not declared modulated: setting it is refused, with
+/// the element named (compiled kernels build in the ±1 of such rows, so a row that
+/// changed unannounced would run stale).
+#[test]
+fn setting_a_row_not_declared_modulated_is_refused_by_name() {
+    #[derive(Clone)]
+    struct Undeclared(Pendulum);
+    impl EnergyModel for Undeclared {
+        fn structure(&self, removed: &RemovalSet) -> Result<Structure, String> {
+            let mut s = self.0.structure(removed)?;
+            let (sn, _) = self.0.theta0.sin_cos();
+            s.elements[1] = Element::inertia(self.0.m, Row::new(&[(0, self.0.l * sn)]));
+            Ok(s)
+        }
+        fn kinematics(&self, k: &mut Kinematics<'_>) {
+            self.0.kinematics(k)
+        }
+        fn kinematic_rates(&self, k: &mut Kinematics<'_>) {
+            self.0.kinematic_rates(k)
+        }
+        fn efforts(&self, e: &mut Efforts<'_>) {
+            self.0.efforts(e)
+        }
+        fn own_derivatives(&self, e: &Efforts<'_>, dz: &mut [f64]) {
+            self.0.own_derivatives(e, dz)
+        }
+        fn port_inputs(&self, _u: &mut [f64]) {}
+        fn initial_own_states(&self, z: &mut [f64]) {
+            self.0.initial_own_states(z)
+        }
+    }
+    let model = Undeclared(Pendulum {
+        m: 2.0,
+        l: 1.5,
+        g: 9.81,
+        theta0: 1.0,
+    });
+    let n = names(&["bob x", "bob y"]);
+    let err = Simulation::new(&model, &n, RemovalSet::NONE, Integrator::Rk4, 1e-3, 0.0)
+        .expect_err("the undeclared row was set");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("element 'bob y' row 0") && msg.contains("not declared modulated"),
+        "{msg}"
+    );
+}
+
 /// A torque-free rigid body: three body rates, one rotational triad.
 #[derive(Clone)]
 struct Spinner {

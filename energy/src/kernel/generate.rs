@@ -76,17 +76,17 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     let (accelerations, lambda) = (g.accelerations(), g.constraint_forces());
     let (derivatives, powers, inertia) = (g.derivatives(), g.powers(), g.inertia_powers());
     let (clear, effort_ports) = (g.clear_laws(), g.effort_ports());
-    let one = |w: &mut String, f: &str, extra: &str, part: &Part| {
+    let one = |w: &mut String, f: &str, extra: &[(&str, &str)], part: &Part| {
         emit(w, f, extra, "bool", "false", &[Block::Always(part)], "true");
     };
-    one(w, "scatter", ", x: &[f64]", &scatter);
-    one(w, "flows", "", &flows);
-    one(w, "gather", "", &gather);
-    one(w, "accelerations", "", &accelerations);
+    one(w, "scatter", &[("x", "&[f64]")], &scatter);
+    one(w, "flows", &[], &flows);
+    one(w, "gather", &[], &gather);
+    one(w, "accelerations", &[], &accelerations);
     emit(
         w,
         "constraint_forces",
-        "",
+        &[],
         "Option<f64>",
         "None",
         &[
@@ -95,14 +95,14 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
         ],
         "Some(change)",
     );
-    one(w, "derivatives", "", &derivatives);
-    one(w, "powers", "", &powers);
-    one(w, "inertia_powers", "", &inertia);
+    one(w, "derivatives", &[], &derivatives);
+    one(w, "powers", &[], &powers);
+    one(w, "inertia_powers", &[], &inertia);
     g.stage_sums(w);
     emit(
         w,
         "prepare",
-        ", x: &[f64]",
+        &[("x", "&[f64]")],
         "bool",
         "false",
         &[
@@ -116,7 +116,7 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     emit(
         w,
         "respond",
-        ", constraint_forces: bool",
+        &[("constraint_forces", "bool")],
         "Option<f64>",
         "None",
         &[
@@ -131,7 +131,7 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     emit(
         w,
         "finish",
-        ", powers: bool, storage: bool",
+        &[("powers", "bool"), ("storage", "bool")],
         "bool",
         "false",
         &[
@@ -158,6 +158,8 @@ struct Bind {
     ty: &'static str,
     len: usize,
     mutable: bool,
+    /// `name: &mut ty` bound to the place `expr` (one value, not an array).
+    scalar: bool,
 }
 
 /// One part of an evaluation: its arrays and its statements.
@@ -182,6 +184,20 @@ impl Part {
             ty,
             len,
             mutable,
+            scalar: false,
+        });
+        self
+    }
+
+    /// `name: &mut f64` bound to the field `expr`.
+    fn f64_mut(&mut self, name: &'static str, expr: &'static str) -> &mut Self {
+        self.binds.push(Bind {
+            name,
+            expr,
+            ty: "f64",
+            len: 1,
+            mutable: true,
+            scalar: true,
         });
         self
     }
@@ -218,22 +234,20 @@ enum Block<'a> {
     Line(&'static str),
 }
 
-/// Writes `fn f(layout, ev{extra}) -> ret`: the union of its parts' arrays, each bound
+/// Writes `fn f(layout, ev, extra…) -> ret`: the union of its parts' arrays, each bound
 /// once (mutably if any part writes it; the binding returns `fail` when the buffer has
-/// another length), then the blocks in order, then `last`.
+/// another length), handed to `f_body`, which runs the blocks in order and returns
+/// `last`. The body takes every array as an argument so the compiler knows they do not
+/// overlap (it keeps values in registers across stores); it is inlined.
 fn emit(
     w: &mut String,
     f: &str,
-    extra: &str,
+    extra: &[(&str, &str)],
     ret: &str,
     fail: &str,
     blocks: &[Block<'_>],
     last: &str,
 ) {
-    let _ = writeln!(
-        w,
-        "\nfn {f}(layout: &Layout, ev: &mut Evaluator{extra}) -> {ret} {{"
-    );
     let mut binds: Vec<(&Bind, bool)> = Vec::new();
     for block in blocks {
         let (Block::Always(p) | Block::If(_, p)) = block else {
@@ -246,14 +260,40 @@ fn emit(
             }
         }
     }
-    for (b, mutable) in binds {
+    let outer: String = extra.iter().map(|(n, t)| format!(", {n}: {t}")).collect();
+    let _ = writeln!(
+        w,
+        "\nfn {f}(layout: &Layout, ev: &mut Evaluator{outer}) -> {ret} {{"
+    );
+    let mut params = Vec::new();
+    let mut args = Vec::new();
+    for &(b, mutable) in &binds {
         let m = if mutable { "mut " } else { "" };
-        let _ = writeln!(
-            w,
-            "    let Ok({}) = <&{m}[{}; {}]>::try_from(&{m}{}[..]) else {{ return {fail}; }};",
-            b.name, b.ty, b.len, b.expr
-        );
+        if b.scalar {
+            let _ = writeln!(w, "    let {} = &mut {};", b.name, b.expr);
+            params.push(format!("{}: &mut {}", b.name, b.ty));
+        } else {
+            let _ = writeln!(
+                w,
+                "    let Ok({}) = <&{m}[{}; {}]>::try_from(&{m}{}[..]) else {{ return {fail}; }};",
+                b.name, b.ty, b.len, b.expr
+            );
+            params.push(format!("{}: &{m}[{}; {}]", b.name, b.ty, b.len));
+        }
+        args.push(b.name.to_string());
     }
+    for (n, t) in extra {
+        if !binds.iter().any(|(b, _)| b.name == *n) {
+            params.push(format!("{n}: {t}"));
+            args.push(n.to_string());
+        }
+    }
+    let _ = writeln!(w, "    {f}_body({})\n}}", args.join(", "));
+    let _ = writeln!(
+        w,
+        "\n#[inline(always)]\nfn {f}_body({}) -> {ret} {{",
+        params.join(", ")
+    );
     for block in blocks {
         match block {
             Block::Always(p) => {
@@ -686,7 +726,8 @@ impl Gen<'_> {
         .f64s("forces", "ev.forces", ev.forces.len())
         .f64s("v", "ev.v", ev.v.len())
         .f64s_mut("power", "ev.power", ev.power.len())
-        .f64s_mut("port_power", "ev.port_power", ev.port_power.len());
+        .f64s_mut("port_power", "ev.port_power", ev.port_power.len())
+        .f64_mut("source_power", "ev.source_power");
         for &(i, a, end) in &plan.dissipator_rows {
             let mut e = format!("efforts[{a}] * flows[{a}]");
             for r in a + 1..end {
@@ -715,7 +756,7 @@ impl Gen<'_> {
                 .join(" + ")
         };
         st!(p, "let source: f64 = {source};");
-        st!(p, "ev.source_power = source - preload_power;");
+        st!(p, "*source_power = source - preload_power;");
         p
     }
 

@@ -68,6 +68,11 @@ fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     let Ok(x) = <&[f64; 14]>::try_from(&x[..]) else { return false; };
     let Ok(wv) = <&mut [f64; 7]>::try_from(&mut ev.w[..]) else { return false; };
     let Ok(delta) = <&mut [f64; 27]>::try_from(&mut ev.delta[..]) else { return false; };
+    scatter_body(x, wv, delta)
+}
+
+#[inline(always)]
+fn scatter_body(x: &[f64; 14], wv: &mut [f64; 7], delta: &mut [f64; 27]) -> bool {
     wv[0] = x[0];
     wv[1] = x[1];
     wv[2] = x[2];
@@ -98,6 +103,11 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&mut [f64; 9]>::try_from(&mut ev.v[..]) else { return false; };
     let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
+    flows_body(nval, pval, coefs, springs, dampers, wv, b, delta, scale, v, flows, efforts)
+}
+
+#[inline(always)]
+fn flows_body(nval: &[f64; 7], pval: &[f64; 2], coefs: &[f64; 46], springs: &[(usize, usize, f64, f64); 7], dampers: &[(usize, f64); 7], wv: &[f64; 7], b: &[f64; 2], delta: &[f64; 27], scale: &[f64; 31], v: &mut [f64; 9], flows: &mut [f64; 31], efforts: &mut [f64; 31]) -> bool {
     v[0] = 0.0;
     v[1] = 0.0 + wv[0];
     v[2] = 0.0 + wv[1];
@@ -161,6 +171,11 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 9]>::try_from(&mut ev.q[..]) else { return false; };
+    gather_body(coefs, forces, efforts, q)
+}
+
+#[inline(always)]
+fn gather_body(coefs: &[f64; 46], forces: &[f64; 9], efforts: &[f64; 31], q: &mut [f64; 9]) -> bool {
     q[0] = forces[0] - efforts[0] - efforts[4];
     q[1] = forces[1] - efforts[1] - efforts[8] - efforts[11];
     q[2] = forces[2] - efforts[5] + efforts[8] - coefs[10] * efforts[9] + efforts[11] - coefs[16] * efforts[12];
@@ -180,6 +195,11 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return false; };
     let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return false; };
     let Ok(vdot) = <&mut [f64; 9]>::try_from(&mut ev.vdot[..]) else { return false; };
+    accelerations_body(ntval, nval, mdd, q, rhs, vdot)
+}
+
+#[inline(always)]
+fn accelerations_body(ntval: &[f64; 7], nval: &[f64; 7], mdd: &[f64; 49], q: &[f64; 9], rhs: &mut [f64; 7], vdot: &mut [f64; 9]) -> bool {
     rhs[0] = 0.0 + q[1];
     rhs[1] = 0.0 + q[2];
     rhs[2] = 0.0 + q[3];
@@ -213,6 +233,11 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 2]>::try_from(&mut ev.lambda[..]) else { return None; };
+    constraint_forces_body(mval, lval, vdot, q, resid, lambda)
+}
+
+#[inline(always)]
+fn constraint_forces_body(mval: &[f64; 7], lval: &[f64; 2], vdot: &[f64; 9], q: &[f64; 9], resid: &mut [f64; 9], lambda: &mut [f64; 2]) -> Option<f64> {
     let mut change: f64 = 0.0;
     resid[0] = 0.0 - q[0];
     resid[8] = 0.0 - q[8];
@@ -229,6 +254,11 @@ fn derivatives(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
     let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 14]>::try_from(&mut ev.dx[..]) else { return false; };
+    derivatives_body(rhs, flows, dx)
+}
+
+#[inline(always)]
+fn derivatives_body(rhs: &[f64; 7], flows: &[f64; 31], dx: &mut [f64; 14]) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
@@ -256,6 +286,12 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
     let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let source_power = &mut ev.source_power;
+    powers_body(preloads, efforts, flows, inputs, lambda, forces, v, power, port_power, source_power)
+}
+
+#[inline(always)]
+fn powers_body(preloads: &[(usize, usize, f64); 0], efforts: &[f64; 31], flows: &[f64; 31], inputs: &[f64; 2], lambda: &[f64; 2], forces: &[f64; 9], v: &[f64; 9], power: &mut [f64; 27], port_power: &mut [f64; 2], source_power: &mut f64) -> bool {
     power[0] = efforts[0] * flows[0] + efforts[1] * flows[1];
     power[2] = efforts[3] * flows[3];
     power[3] = efforts[4] * flows[4];
@@ -273,7 +309,7 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     port_power[0] = lambda[0] * inputs[0];
     port_power[1] = lambda[1] * inputs[1];
     let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
-    ev.source_power = source - preload_power;
+    *source_power = source - preload_power;
     true
 }
 
@@ -283,6 +319,11 @@ fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
     let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    inertia_powers_body(inertias, coefs, flows, vdot, power)
+}
+
+#[inline(always)]
+fn inertia_powers_body(inertias: &[(usize, usize, f64); 7], coefs: &[f64; 46], flows: &[f64; 31], vdot: &[f64; 9], power: &mut [f64; 27]) -> bool {
     power[1] = (inertias[0].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
     power[5] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[6];
     power[6] = (inertias[2].2 * (0.0 + vdot[3]) + 0.0) * flows[7];
@@ -332,6 +373,11 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
     let Ok(forces) = <&mut [f64; 9]>::try_from(&mut ev.forces[..]) else { return false; };
+    prepare_body(x, wv, delta, inputs, b, nval, pval, coefs, springs, dampers, scale, v, flows, efforts, forces)
+}
+
+#[inline(always)]
+fn prepare_body(x: &[f64; 14], wv: &mut [f64; 7], delta: &mut [f64; 27], inputs: &[f64; 2], b: &mut [f64; 2], nval: &[f64; 7], pval: &[f64; 2], coefs: &[f64; 46], springs: &[(usize, usize, f64, f64); 7], dampers: &[(usize, f64); 7], scale: &[f64; 31], v: &mut [f64; 9], flows: &mut [f64; 31], efforts: &mut [f64; 31], forces: &mut [f64; 9]) -> bool {
     wv[0] = x[0];
     wv[1] = x[1];
     wv[2] = x[2];
@@ -436,6 +482,11 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(lval) = <&[f64; 2]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 2]>::try_from(&mut ev.lambda[..]) else { return None; };
+    respond_body(coefs, forces, efforts, q, ntval, nval, mdd, rhs, vdot, mval, lval, resid, lambda, constraint_forces)
+}
+
+#[inline(always)]
+fn respond_body(coefs: &[f64; 46], forces: &[f64; 9], efforts: &[f64; 31], q: &mut [f64; 9], ntval: &[f64; 7], nval: &[f64; 7], mdd: &[f64; 49], rhs: &mut [f64; 7], vdot: &mut [f64; 9], mval: &[f64; 7], lval: &[f64; 2], resid: &mut [f64; 9], lambda: &mut [f64; 2], constraint_forces: bool) -> Option<f64> {
     q[0] = forces[0] - efforts[0] - efforts[4];
     q[1] = forces[1] - efforts[1] - efforts[8] - efforts[11];
     q[2] = forces[2] - efforts[5] + efforts[8] - coefs[10] * efforts[9] + efforts[11] - coefs[16] * efforts[12];
@@ -497,6 +548,12 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let source_power = &mut ev.source_power;
+    finish_body(rhs, flows, dx, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
+}
+
+#[inline(always)]
+fn finish_body(rhs: &[f64; 7], flows: &[f64; 31], dx: &mut [f64; 14], inertias: &[(usize, usize, f64); 7], coefs: &[f64; 46], vdot: &[f64; 9], power: &mut [f64; 27], preloads: &[(usize, usize, f64); 0], efforts: &[f64; 31], inputs: &[f64; 2], lambda: &[f64; 2], forces: &[f64; 9], v: &[f64; 9], port_power: &mut [f64; 2], source_power: &mut f64, powers: bool, storage: bool) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
@@ -538,7 +595,7 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
         port_power[0] = lambda[0] * inputs[0];
         port_power[1] = lambda[1] * inputs[1];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
-        ev.source_power = source - preload_power;
+        *source_power = source - preload_power;
     }
     true
 }

@@ -66,6 +66,11 @@ fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     let Ok(x) = <&[f64; 0]>::try_from(&x[..]) else { return false; };
     let Ok(wv) = <&mut [f64; 0]>::try_from(&mut ev.w[..]) else { return false; };
     let Ok(delta) = <&mut [f64; 27]>::try_from(&mut ev.delta[..]) else { return false; };
+    scatter_body(x, wv, delta)
+}
+
+#[inline(always)]
+fn scatter_body(x: &[f64; 0], wv: &mut [f64; 0], delta: &mut [f64; 27]) -> bool {
     true
 }
 
@@ -82,6 +87,11 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&mut [f64; 9]>::try_from(&mut ev.v[..]) else { return false; };
     let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
+    flows_body(nval, pval, coefs, springs, dampers, wv, b, delta, scale, v, flows, efforts)
+}
+
+#[inline(always)]
+fn flows_body(nval: &[f64; 0], pval: &[f64; 52], coefs: &[f64; 46], springs: &[(usize, usize, f64, f64); 0], dampers: &[(usize, f64); 0], wv: &[f64; 0], b: &[f64; 9], delta: &[f64; 27], scale: &[f64; 31], v: &mut [f64; 9], flows: &mut [f64; 31], efforts: &mut [f64; 31]) -> bool {
     v[0] = 0.0;
     v[1] = 0.0;
     v[2] = 0.0;
@@ -138,6 +148,11 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 31]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 9]>::try_from(&mut ev.q[..]) else { return false; };
+    gather_body(coefs, forces, efforts, q)
+}
+
+#[inline(always)]
+fn gather_body(coefs: &[f64; 46], forces: &[f64; 9], efforts: &[f64; 31], q: &mut [f64; 9]) -> bool {
     q[0] = forces[0] - efforts[0] - efforts[4];
     q[1] = forces[1] - efforts[1];
     q[2] = forces[2] - efforts[5];
@@ -163,6 +178,11 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(mval) = <&[f64; 0]>::try_from(&layout.sparse.mass.val[..]) else { return false; };
     let Ok(c) = <&mut [f64; 9]>::try_from(&mut ev.c[..]) else { return false; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return false; };
+    accelerations_body(ntval, nval, mdd, q, rhs, vdot, rates, v, pmat, mval, c, resid)
+}
+
+#[inline(always)]
+fn accelerations_body(ntval: &[f64; 0], nval: &[f64; 0], mdd: &[f64; 0], q: &[f64; 9], rhs: &mut [f64; 0], vdot: &mut [f64; 9], rates: &[f64; 46], v: &[f64; 9], pmat: &[f64; 81], mval: &[f64; 0], c: &mut [f64; 9], resid: &mut [f64; 9]) -> bool {
     c[0] = 0.0;
     c[1] = 0.0;
     c[2] = 0.0;
@@ -308,6 +328,11 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 9]>::try_from(&mut ev.lambda[..]) else { return None; };
+    constraint_forces_body(mval, lval, vdot, q, resid, lambda)
+}
+
+#[inline(always)]
+fn constraint_forces_body(mval: &[f64; 0], lval: &[f64; 52], vdot: &[f64; 9], q: &[f64; 9], resid: &mut [f64; 9], lambda: &mut [f64; 9]) -> Option<f64> {
     let mut change: f64 = 0.0;
     resid[0] = 0.0 - q[0];
     resid[1] = 0.0 - q[1];
@@ -352,6 +377,11 @@ fn derivatives(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(rhs) = <&[f64; 0]>::try_from(&ev.rhs[..]) else { return false; };
     let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 0]>::try_from(&mut ev.dx[..]) else { return false; };
+    derivatives_body(rhs, flows, dx)
+}
+
+#[inline(always)]
+fn derivatives_body(rhs: &[f64; 0], flows: &[f64; 31], dx: &mut [f64; 0]) -> bool {
     true
 }
 
@@ -365,6 +395,12 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
     let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let source_power = &mut ev.source_power;
+    powers_body(preloads, efforts, flows, inputs, lambda, forces, v, power, port_power, source_power)
+}
+
+#[inline(always)]
+fn powers_body(preloads: &[(usize, usize, f64); 0], efforts: &[f64; 31], flows: &[f64; 31], inputs: &[f64; 2], lambda: &[f64; 9], forces: &[f64; 9], v: &[f64; 9], power: &mut [f64; 27], port_power: &mut [f64; 2], source_power: &mut f64) -> bool {
     power[0] = efforts[0] * flows[0] + efforts[1] * flows[1];
     power[2] = efforts[3] * flows[3];
     power[3] = efforts[4] * flows[4];
@@ -375,7 +411,7 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     port_power[0] = lambda[0] * inputs[0];
     port_power[1] = lambda[1] * inputs[1];
     let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
-    ev.source_power = source - preload_power;
+    *source_power = source - preload_power;
     true
 }
 
@@ -385,6 +421,11 @@ fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
     let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    inertia_powers_body(inertias, coefs, flows, vdot, power)
+}
+
+#[inline(always)]
+fn inertia_powers_body(inertias: &[(usize, usize, f64); 0], coefs: &[f64; 46], flows: &[f64; 31], vdot: &[f64; 9], power: &mut [f64; 27]) -> bool {
     true
 }
 
@@ -420,6 +461,11 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     let Ok(flows) = <&mut [f64; 31]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 31]>::try_from(&mut ev.efforts[..]) else { return false; };
     let Ok(forces) = <&mut [f64; 9]>::try_from(&mut ev.forces[..]) else { return false; };
+    prepare_body(x, wv, delta, inputs, b, nval, pval, coefs, springs, dampers, scale, v, flows, efforts, forces)
+}
+
+#[inline(always)]
+fn prepare_body(x: &[f64; 0], wv: &mut [f64; 0], delta: &mut [f64; 27], inputs: &[f64; 2], b: &mut [f64; 9], nval: &[f64; 0], pval: &[f64; 52], coefs: &[f64; 46], springs: &[(usize, usize, f64, f64); 0], dampers: &[(usize, f64); 0], scale: &[f64; 31], v: &mut [f64; 9], flows: &mut [f64; 31], efforts: &mut [f64; 31], forces: &mut [f64; 9]) -> bool {
     b[0] = inputs[0];
     b[1] = inputs[1];
     v[0] = 0.0;
@@ -507,6 +553,11 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lval) = <&[f64; 52]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 9]>::try_from(&mut ev.lambda[..]) else { return None; };
+    respond_body(coefs, forces, efforts, q, ntval, nval, mdd, rhs, vdot, rates, v, pmat, mval, c, resid, lval, lambda, constraint_forces)
+}
+
+#[inline(always)]
+fn respond_body(coefs: &[f64; 46], forces: &[f64; 9], efforts: &[f64; 31], q: &mut [f64; 9], ntval: &[f64; 0], nval: &[f64; 0], mdd: &[f64; 0], rhs: &mut [f64; 0], vdot: &mut [f64; 9], rates: &[f64; 46], v: &[f64; 9], pmat: &[f64; 81], mval: &[f64; 0], c: &mut [f64; 9], resid: &mut [f64; 9], lval: &[f64; 52], lambda: &mut [f64; 9], constraint_forces: bool) -> Option<f64> {
     q[0] = forces[0] - efforts[0] - efforts[4];
     q[1] = forces[1] - efforts[1];
     q[2] = forces[2] - efforts[5];
@@ -708,6 +759,12 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     let Ok(forces) = <&[f64; 9]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let source_power = &mut ev.source_power;
+    finish_body(rhs, flows, dx, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
+}
+
+#[inline(always)]
+fn finish_body(rhs: &[f64; 0], flows: &[f64; 31], dx: &mut [f64; 0], inertias: &[(usize, usize, f64); 0], coefs: &[f64; 46], vdot: &[f64; 9], power: &mut [f64; 27], preloads: &[(usize, usize, f64); 0], efforts: &[f64; 31], inputs: &[f64; 2], lambda: &[f64; 9], forces: &[f64; 9], v: &[f64; 9], port_power: &mut [f64; 2], source_power: &mut f64, powers: bool, storage: bool) -> bool {
     if powers {
         power[0] = efforts[0] * flows[0] + efforts[1] * flows[1];
         power[2] = efforts[3] * flows[3];
@@ -719,7 +776,7 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
         port_power[0] = lambda[0] * inputs[0];
         port_power[1] = lambda[1] * inputs[1];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
-        ev.source_power = source - preload_power;
+        *source_power = source - preload_power;
     }
     true
 }

@@ -68,6 +68,11 @@ fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     let Ok(x) = <&[f64; 16]>::try_from(&x[..]) else { return false; };
     let Ok(wv) = <&mut [f64; 7]>::try_from(&mut ev.w[..]) else { return false; };
     let Ok(delta) = <&mut [f64; 26]>::try_from(&mut ev.delta[..]) else { return false; };
+    scatter_body(x, wv, delta)
+}
+
+#[inline(always)]
+fn scatter_body(x: &[f64; 16], wv: &mut [f64; 7], delta: &mut [f64; 26]) -> bool {
     wv[0] = x[0];
     wv[1] = x[1];
     wv[2] = x[2];
@@ -95,6 +100,11 @@ fn flows(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&mut [f64; 7]>::try_from(&mut ev.v[..]) else { return false; };
     let Ok(flows) = <&mut [f64; 29]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 29]>::try_from(&mut ev.efforts[..]) else { return false; };
+    flows_body(nval, pval, coefs, springs, dampers, wv, b, delta, scale, v, flows, efforts)
+}
+
+#[inline(always)]
+fn flows_body(nval: &[f64; 7], pval: &[f64; 0], coefs: &[f64; 51], springs: &[(usize, usize, f64, f64); 2], dampers: &[(usize, f64); 2], wv: &[f64; 7], b: &[f64; 0], delta: &[f64; 26], scale: &[f64; 29], v: &mut [f64; 7], flows: &mut [f64; 29], efforts: &mut [f64; 29]) -> bool {
     v[0] = 0.0 + wv[0];
     v[1] = 0.0 + wv[1];
     v[2] = 0.0 + wv[2];
@@ -141,6 +151,11 @@ fn gather(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(efforts) = <&[f64; 29]>::try_from(&ev.efforts[..]) else { return false; };
     let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return false; };
+    gather_body(coefs, forces, efforts, q)
+}
+
+#[inline(always)]
+fn gather_body(coefs: &[f64; 51], forces: &[f64; 7], efforts: &[f64; 29], q: &mut [f64; 7]) -> bool {
     q[0] = forces[0] - efforts[3] + efforts[13] + efforts[20];
     q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] + efforts[14] - coefs[35] * efforts[20] + efforts[21];
     q[2] = forces[2] + efforts[6] + efforts[7] + efforts[10] + efforts[11];
@@ -160,6 +175,11 @@ fn accelerations(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return false; };
     let Ok(inv) = <&[f64; 7]>::try_from(&layout.mdd_envelope.inv_diag()[..]) else { return false; };
     let Ok(g) = <&mut [f64; 7]>::try_from(&mut ev.gathered[..]) else { return false; };
+    accelerations_body(ntval, nval, mdd, q, rhs, vdot, inv, g)
+}
+
+#[inline(always)]
+fn accelerations_body(ntval: &[f64; 7], nval: &[f64; 7], mdd: &[f64; 49], q: &[f64; 7], rhs: &mut [f64; 7], vdot: &mut [f64; 7], inv: &[f64; 7], g: &mut [f64; 7]) -> bool {
     rhs[0] = 0.0 + q[0];
     rhs[1] = 0.0 + q[1];
     rhs[2] = 0.0 + q[2];
@@ -212,6 +232,11 @@ fn constraint_forces(layout: &Layout, ev: &mut Evaluator) -> Option<f64> {
     let Ok(q) = <&[f64; 7]>::try_from(&ev.q[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 0]>::try_from(&mut ev.lambda[..]) else { return None; };
+    constraint_forces_body(mval, lval, vdot, q, resid, lambda)
+}
+
+#[inline(always)]
+fn constraint_forces_body(mval: &[f64; 13], lval: &[f64; 0], vdot: &[f64; 7], q: &[f64; 7], resid: &mut [f64; 7], lambda: &mut [f64; 0]) -> Option<f64> {
     let mut change: f64 = 0.0;
     Some(change)
 }
@@ -220,6 +245,11 @@ fn derivatives(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
     let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 16]>::try_from(&mut ev.dx[..]) else { return false; };
+    derivatives_body(rhs, flows, dx)
+}
+
+#[inline(always)]
+fn derivatives_body(rhs: &[f64; 7], flows: &[f64; 29], dx: &mut [f64; 16]) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
@@ -244,6 +274,12 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(v) = <&[f64; 7]>::try_from(&ev.v[..]) else { return false; };
     let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let source_power = &mut ev.source_power;
+    powers_body(preloads, efforts, flows, inputs, lambda, forces, v, power, port_power, source_power)
+}
+
+#[inline(always)]
+fn powers_body(preloads: &[(usize, usize, f64); 4], efforts: &[f64; 29], flows: &[f64; 29], inputs: &[f64; 1], lambda: &[f64; 0], forces: &[f64; 7], v: &[f64; 7], power: &mut [f64; 26], port_power: &mut [f64; 1], source_power: &mut f64) -> bool {
     power[3] = efforts[3] * flows[3];
     power[7] = efforts[7] * flows[7];
     power[11] = efforts[11] * flows[11];
@@ -260,7 +296,7 @@ fn powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let preload_power = 0.0 + preloads[0].2 * flows[6] + preloads[1].2 * flows[10] + preloads[2].2 * flows[16] + preloads[3].2 * flows[23];
     port_power[0] = inputs[0] * flows[28];
     let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6];
-    ev.source_power = source - preload_power;
+    *source_power = source - preload_power;
     true
 }
 
@@ -270,6 +306,11 @@ fn inertia_powers(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(vdot) = <&[f64; 7]>::try_from(&ev.vdot[..]) else { return false; };
     let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
+    inertia_powers_body(inertias, coefs, flows, vdot, power)
+}
+
+#[inline(always)]
+fn inertia_powers_body(inertias: &[(usize, usize, f64); 9], coefs: &[f64; 51], flows: &[f64; 29], vdot: &[f64; 7], power: &mut [f64; 26]) -> bool {
     power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
     power[1] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[1];
     power[2] = (inertias[2].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
@@ -320,6 +361,11 @@ fn prepare(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
     let Ok(flows) = <&mut [f64; 29]>::try_from(&mut ev.flows[..]) else { return false; };
     let Ok(efforts) = <&mut [f64; 29]>::try_from(&mut ev.efforts[..]) else { return false; };
     let Ok(forces) = <&mut [f64; 7]>::try_from(&mut ev.forces[..]) else { return false; };
+    prepare_body(x, wv, delta, inputs, b, nval, pval, coefs, springs, dampers, scale, v, flows, efforts, forces)
+}
+
+#[inline(always)]
+fn prepare_body(x: &[f64; 16], wv: &mut [f64; 7], delta: &mut [f64; 26], inputs: &[f64; 1], b: &mut [f64; 0], nval: &[f64; 7], pval: &[f64; 0], coefs: &[f64; 51], springs: &[(usize, usize, f64, f64); 2], dampers: &[(usize, f64); 2], scale: &[f64; 29], v: &mut [f64; 7], flows: &mut [f64; 29], efforts: &mut [f64; 29], forces: &mut [f64; 7]) -> bool {
     wv[0] = x[0];
     wv[1] = x[1];
     wv[2] = x[2];
@@ -410,6 +456,11 @@ fn respond(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool) -> Opti
     let Ok(lval) = <&[f64; 0]>::try_from(&layout.sparse.lambda.val[..]) else { return None; };
     let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return None; };
     let Ok(lambda) = <&mut [f64; 0]>::try_from(&mut ev.lambda[..]) else { return None; };
+    respond_body(coefs, forces, efforts, q, inputs, q_laws, ntval, nval, mdd, rhs, vdot, inv, g, mval, lval, resid, lambda, constraint_forces)
+}
+
+#[inline(always)]
+fn respond_body(coefs: &[f64; 51], forces: &[f64; 7], efforts: &[f64; 29], q: &mut [f64; 7], inputs: &[f64; 1], q_laws: &mut [f64; 7], ntval: &[f64; 7], nval: &[f64; 7], mdd: &[f64; 49], rhs: &mut [f64; 7], vdot: &mut [f64; 7], inv: &[f64; 7], g: &mut [f64; 7], mval: &[f64; 13], lval: &[f64; 0], resid: &mut [f64; 7], lambda: &mut [f64; 0], constraint_forces: bool) -> Option<f64> {
     q[0] = forces[0] - efforts[3] + efforts[13] + efforts[20];
     q[1] = forces[1] - coefs[9] * efforts[6] - coefs[12] * efforts[7] - coefs[18] * efforts[10] - coefs[21] * efforts[11] - coefs[24] * efforts[13] + efforts[14] - coefs[35] * efforts[20] + efforts[21];
     q[2] = forces[2] + efforts[6] + efforts[7] + efforts[10] + efforts[11];
@@ -486,6 +537,12 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     let Ok(forces) = <&[f64; 7]>::try_from(&ev.forces[..]) else { return false; };
     let Ok(v) = <&[f64; 7]>::try_from(&ev.v[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let source_power = &mut ev.source_power;
+    finish_body(rhs, flows, dx, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
+}
+
+#[inline(always)]
+fn finish_body(rhs: &[f64; 7], flows: &[f64; 29], dx: &mut [f64; 16], inertias: &[(usize, usize, f64); 9], coefs: &[f64; 51], vdot: &[f64; 7], power: &mut [f64; 26], preloads: &[(usize, usize, f64); 4], efforts: &[f64; 29], inputs: &[f64; 1], lambda: &[f64; 0], forces: &[f64; 7], v: &[f64; 7], port_power: &mut [f64; 1], source_power: &mut f64, powers: bool, storage: bool) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
@@ -525,7 +582,7 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
         let preload_power = 0.0 + preloads[0].2 * flows[6] + preloads[1].2 * flows[10] + preloads[2].2 * flows[16] + preloads[3].2 * flows[23];
         port_power[0] = inputs[0] * flows[28];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6];
-        ev.source_power = source - preload_power;
+        *source_power = source - preload_power;
     }
     true
 }
