@@ -122,7 +122,8 @@ pub struct StepView<'a> {
     pub own: &'a [f64],
 }
 
-/// Writes modulated rows.
+/// Writes modulated rows (setting a row not declared modulated is refused: the
+/// evaluation fails with [`crate::solve::EvalError::Kinematics`] naming it).
 pub struct Kinematics<'a> {
     /// Time of the evaluation (s).
     pub time: f64,

@@ -11,10 +11,15 @@
 //! results are identical bit for bit (the models' tests compare them).
 //!
 //! Supported: layouts without triads or modulated inertia rows ([`pattern`] says why it
-//! refuses). Massless coordinates keep their interpreted Newton solve, which calls the
-//! compiled flows and forces. Modulated rows and constraints are fine: every value
-//! (coefficients, projections, masses) is read from the layout at run time; only the
-//! pattern (which index goes where) is compiled.
+//! refuses). A layout without massless coordinates runs whole compiled evaluations
+//! (`prepare`, the model's laws, `respond`, `finish`); massless coordinates keep their
+//! interpreted Newton solve, which calls the compiled pieces. Modulated rows and
+//! constraints are fine: values (coefficients, projections, masses) are read from the
+//! layout at run time; compiled in are the pattern (which index goes where) and the
+//! exact ±1 values of what cannot change after setup — the coefficients of rows not
+//! declared modulated (`Kinematics` refuses to set those) and the projections of
+//! unmodulated constraints. Those values are part of the pattern, so a layout whose ±1
+//! differ (another parameter value) is interpreted.
 //!
 //! Renewing them: after a model's structure changed, `cargo xtask kernels` (a stale
 //! kernel is only not chosen: the unit runs interpreted, and the crate's `tests/kernel.rs`
