@@ -341,15 +341,9 @@ fn term(e: &mut String, plus: bool, val: &str, k: usize, class: u8, x: &str) {
 /// `0.0 + coefs[k]·x[cols[k]] + …` over kinematics row `r` (what `Layout::row_dot` sums).
 fn layout_row(l: &Layout, classes: &[u8], r: usize, x: &str) -> String {
     let mut e = String::from("0.0");
-    for k in l.row_start[r]..l.row_start[r + 1] {
-        term(
-            &mut e,
-            true,
-            "coefs",
-            k,
-            classes[k],
-            &format!("{x}[{}]", l.cols[k]),
-        );
+    let (a, b) = (l.row_start[r], l.row_start[r + 1]);
+    for (k, (&class, &c)) in (a..b).zip(classes[a..b].iter().zip(&l.cols[a..b])) {
+        term(&mut e, true, "coefs", k, class, &format!("{x}[{c}]"));
     }
     e
 }
