@@ -301,8 +301,7 @@ impl Evaluator {
                 if !read || !reads_constraints {
                     break;
                 }
-                let scale = self.lambda.iter().fold(1.0f64, |s, l| s.max(l.abs()));
-                if change <= 1e-10 * scale {
+                if self.lambda_settled(change) {
                     converged = true;
                     break;
                 }
@@ -315,9 +314,7 @@ impl Evaluator {
             }
         }
         if reads_constraints && !converged && iterations >= LAMBDA_ITERATIONS {
-            return Err(EvalError::ConstraintForces(format!(
-                "the constraint forces read by the laws (normal loads, rigid shaft torques) did not settle in {LAMBDA_ITERATIONS} iterations at t = {t} s"
-            )));
+            return Err(unsettled(t));
         }
         self.derivatives_and_powers(layout, model, t, x, want);
         Ok(())
@@ -379,8 +376,7 @@ impl Evaluator {
             if !lambda || !read || !reads_constraints {
                 break;
             }
-            let scale = self.lambda.iter().fold(1.0f64, |s, l| s.max(l.abs()));
-            if change <= 1e-10 * scale {
+            if self.lambda_settled(change) {
                 converged = true;
                 break;
             }
@@ -390,9 +386,7 @@ impl Evaluator {
             }
         }
         if reads_constraints && !converged && iterations >= LAMBDA_ITERATIONS {
-            return Err(EvalError::ConstraintForces(format!(
-                "the constraint forces read by the laws (normal loads, rigid shaft torques) did not settle in {LAMBDA_ITERATIONS} iterations at t = {t} s"
-            )));
+            return Err(unsettled(t));
         }
         if !(k.finish)(layout, self, want.powers, want.storage) {
             self.derivatives_and_powers(layout, model, t, x, want);
@@ -593,6 +587,12 @@ impl Evaluator {
             self.add_effort_ports(layout);
         }
         read
+    }
+
+    /// Whether the constraint forces' last `change` is below their settling tolerance.
+    fn lambda_settled(&self, change: f64) -> bool {
+        let scale = self.lambda.iter().fold(1.0f64, |s, l| s.max(l.abs()));
+        change <= 1e-10 * scale
     }
 
     /// Clears the model's rows and the source forces before the model's laws.
@@ -903,6 +903,13 @@ impl Evaluator {
             self.port_power[p] = self.lambda[q] * self.inputs[p];
         }
     }
+}
+
+/// The constraint forces read by the laws did not settle at `t`.
+fn unsettled(t: f64) -> EvalError {
+    EvalError::ConstraintForces(format!(
+        "the constraint forces read by the laws (normal loads, rigid shaft torques) did not settle in {LAMBDA_ITERATIONS} iterations at t = {t} s"
+    ))
 }
 
 #[inline(always)]
