@@ -62,6 +62,37 @@ fn the_compiled_kernels_are_current_and_chosen() {
     assert!(layer(&r).layout.kernel.get().is_none());
 }
 
+/// The kernels build in the ±1 coefficients of rows not declared modulated: a layout
+/// where such a coefficient has another value (another parameter, a restored state from
+/// elsewhere) has another pattern and is interpreted, and a modulated row's coefficients
+/// may take any value (the gear ratios do at every shift).
+#[test]
+fn a_built_in_unit_coefficient_that_differs_is_not_run_compiled() {
+    let mut s = unit(RemovalSet::NONE);
+    s.initialize(0.0).unwrap();
+    let layout = layer(&s).layout.clone();
+    let kernels = <drivetrain::Drivetrain as energy::EnergyModel>::kernels(&s.model);
+    assert!(KernelSlot::choose(&layout, kernels).get().is_some());
+    let row_of = |k: usize| layout.row_start.partition_point(|&a| a <= k) - 1;
+    let unit_at = (0..layout.coefs.len())
+        .find(|&k| layout.coefs[k] == 1.0 && !layout.row_modulated[row_of(k)])
+        .expect("an unmodulated unit coefficient");
+    let mut changed = layout.clone();
+    changed.coefs[unit_at] = 1.5;
+    assert!(KernelSlot::choose(&changed, kernels).get().is_none());
+    let modulated_at = (0..layout.coefs.len())
+        .find(|&k| layout.row_modulated[row_of(k)])
+        .expect("a modulated coefficient");
+    let mut shifted = layout.clone();
+    // Even to a unit value: a modulated row's coefficients are always read.
+    shifted.coefs[modulated_at] = if layout.coefs[modulated_at] == 1.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    assert!(KernelSlot::choose(&shifted, kernels).get().is_some());
+}
+
 #[test]
 fn a_restored_state_chooses_its_kernel_again_and_continues_identically() {
     let mut s = unit(RemovalSet::NONE);
