@@ -72,6 +72,10 @@ pub struct Kernel {
     /// The derivatives and, if asked (`powers`, `storage`), the dissipator, port,
     /// source and inertia powers.
     pub finish: fn(&Layout, &mut Evaluator, bool, bool) -> bool,
+    /// New effort inputs on the last evaluation's laws: the laws' forces restored with
+    /// the effort ports' added, accelerations, constraint forces (if asked), the massive
+    /// rates and, if asked (`powers`, `storage`), the port and inertia powers.
+    pub new_effort_inputs: fn(&Layout, &mut Evaluator, bool, bool, bool) -> bool,
 }
 
 impl std::fmt::Debug for Kernel {

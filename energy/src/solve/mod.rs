@@ -652,6 +652,13 @@ impl Evaluator {
     /// ports' added anew, and the accelerations, constraint forces, derivatives and
     /// powers follow as in [`Evaluator::evaluate`], which gives the same numbers.
     pub fn evaluate_new_effort_inputs(&mut self, layout: &Layout, want: Want) {
+        if let Some(k) = layout.kernel.get() {
+            // Compiled layouts have no triads: the inertias' powers only with `storage`.
+            let lambda = (want.constraint_forces || want.powers) && !layout.constraints.is_empty();
+            if (k.new_effort_inputs)(layout, self, lambda, want.powers, want.storage) {
+                return;
+            }
+        }
         self.q.copy_from_slice(&self.q_laws);
         self.add_effort_ports(layout);
         self.accelerations(layout);

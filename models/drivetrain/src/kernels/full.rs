@@ -2,7 +2,7 @@
 //! The drivetrain with nothing removed (its default parameters).
 //! The layer runs it when a unit's layout has this pattern and interprets every other.
 
-#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut)]
+#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut, unused_assignments)]
 
 use energy::kernel::Kernel;
 use energy::{Evaluator, Layout};
@@ -62,6 +62,7 @@ pub static FULL: Kernel = Kernel {
     prepare,
     respond,
     finish,
+    new_effort_inputs,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -596,6 +597,86 @@ fn finish_body(rhs: &[f64; 7], flows: &[f64; 31], dx: &mut [f64; 14], inertias: 
         port_power[1] = lambda[1] * inputs[1];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
         *source_power = source - preload_power;
+    }
+    true
+}
+
+fn new_effort_inputs(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    let Ok(ntval) = <&[f64; 7]>::try_from(&layout.sparse.nt.val[..]) else { return false; };
+    let Ok(nval) = <&[f64; 7]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(mdd) = <&[f64; 49]>::try_from(&layout.mdd.data[..]) else { return false; };
+    let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return false; };
+    let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return false; };
+    let Ok(vdot) = <&mut [f64; 9]>::try_from(&mut ev.vdot[..]) else { return false; };
+    let Ok(mval) = <&[f64; 7]>::try_from(&layout.sparse.mass.val[..]) else { return false; };
+    let Ok(lval) = <&[f64; 2]>::try_from(&layout.sparse.lambda.val[..]) else { return false; };
+    let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return false; };
+    let Ok(lambda) = <&mut [f64; 2]>::try_from(&mut ev.lambda[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 14]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 2]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 7]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    new_effort_inputs_body(ntval, nval, mdd, q, rhs, vdot, mval, lval, resid, lambda, dx, flows, inputs, port_power, inertias, coefs, power, constraint_forces, powers, storage)
+}
+
+#[inline(always)]
+fn new_effort_inputs_body(ntval: &[f64; 7], nval: &[f64; 7], mdd: &[f64; 49], q: &[f64; 9], rhs: &mut [f64; 7], vdot: &mut [f64; 9], mval: &[f64; 7], lval: &[f64; 2], resid: &mut [f64; 9], lambda: &mut [f64; 2], dx: &mut [f64; 14], flows: &[f64; 31], inputs: &[f64; 2], port_power: &mut [f64; 2], inertias: &[(usize, usize, f64); 7], coefs: &[f64; 46], power: &mut [f64; 27], constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    rhs[0] = 0.0 + q[1];
+    rhs[1] = 0.0 + q[2];
+    rhs[2] = 0.0 + q[3];
+    rhs[3] = 0.0 + q[4];
+    rhs[4] = 0.0 + q[5];
+    rhs[5] = 0.0 + q[6];
+    rhs[6] = 0.0 + q[7];
+    rhs[0] *= mdd[0];
+    rhs[1] *= mdd[8];
+    rhs[2] *= mdd[16];
+    rhs[3] *= mdd[24];
+    rhs[4] *= mdd[32];
+    rhs[5] *= mdd[40];
+    rhs[6] *= mdd[48];
+    vdot[0] = 0.0;
+    vdot[1] = 0.0 + rhs[0];
+    vdot[2] = 0.0 + rhs[1];
+    vdot[3] = 0.0 + rhs[2];
+    vdot[4] = 0.0 + rhs[3];
+    vdot[5] = 0.0 + rhs[4];
+    vdot[6] = 0.0 + rhs[5];
+    vdot[7] = 0.0 + rhs[6];
+    vdot[8] = 0.0;
+    let mut change: f64 = 0.0;
+    if constraint_forces {
+        resid[0] = 0.0 - q[0];
+        resid[8] = 0.0 - q[8];
+        let l = 0.0 + lval[0] * resid[0];
+        change = change.max((l - lambda[0]).abs());
+        lambda[0] = l;
+        let l = 0.0 + lval[1] * resid[8];
+        change = change.max((l - lambda[1]).abs());
+        lambda[1] = l;
+    }
+    dx[0] = rhs[0];
+    dx[1] = rhs[1];
+    dx[2] = rhs[2];
+    dx[3] = rhs[3];
+    dx[4] = rhs[4];
+    dx[5] = rhs[5];
+    dx[6] = rhs[6];
+    if powers {
+        port_power[0] = lambda[0] * inputs[0];
+        port_power[1] = lambda[1] * inputs[1];
+    }
+    if powers && storage {
+        power[1] = (inertias[0].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
+        power[5] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[6];
+        power[6] = (inertias[2].2 * (0.0 + vdot[3]) + 0.0) * flows[7];
+        power[15] = (inertias[3].2 * (0.0 + vdot[7]) + 0.0) * flows[16];
+        power[16] = (inertias[4].2 * (0.0 + vdot[4]) + 0.0) * flows[17];
+        power[17] = (inertias[5].2 * (0.0 + vdot[5]) + 0.0) * flows[18];
+        power[18] = (inertias[6].2 * (0.0 + vdot[6]) + 0.0) * flows[19];
     }
     true
 }

@@ -2,7 +2,7 @@
 //! The drivetrain as the class VI truck's 99.22 % reduction leaves it (default parameters).
 //! The layer runs it when a unit's layout has this pattern and interprets every other.
 
-#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut)]
+#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut, unused_assignments)]
 
 use energy::kernel::Kernel;
 use energy::{Evaluator, Layout};
@@ -60,6 +60,7 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
     prepare,
     respond,
     finish,
+    new_effort_inputs,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -777,6 +778,214 @@ fn finish_body(rhs: &[f64; 0], flows: &[f64; 31], dx: &mut [f64; 0], inertias: &
         port_power[1] = lambda[1] * inputs[1];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6] + forces[7] * v[7] + forces[8] * v[8];
         *source_power = source - preload_power;
+    }
+    true
+}
+
+fn new_effort_inputs(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    let Ok(ntval) = <&[f64; 0]>::try_from(&layout.sparse.nt.val[..]) else { return false; };
+    let Ok(nval) = <&[f64; 0]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(mdd) = <&[f64; 0]>::try_from(&layout.mdd.data[..]) else { return false; };
+    let Ok(q) = <&[f64; 9]>::try_from(&ev.q[..]) else { return false; };
+    let Ok(rhs) = <&mut [f64; 0]>::try_from(&mut ev.rhs[..]) else { return false; };
+    let Ok(vdot) = <&mut [f64; 9]>::try_from(&mut ev.vdot[..]) else { return false; };
+    let Ok(rates) = <&[f64; 46]>::try_from(&ev.rates[..]) else { return false; };
+    let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
+    let Ok(pmat) = <&[f64; 81]>::try_from(&layout.pmat.data[..]) else { return false; };
+    let Ok(mval) = <&[f64; 0]>::try_from(&layout.sparse.mass.val[..]) else { return false; };
+    let Ok(c) = <&mut [f64; 9]>::try_from(&mut ev.c[..]) else { return false; };
+    let Ok(resid) = <&mut [f64; 9]>::try_from(&mut ev.resid[..]) else { return false; };
+    let Ok(lval) = <&[f64; 52]>::try_from(&layout.sparse.lambda.val[..]) else { return false; };
+    let Ok(lambda) = <&mut [f64; 9]>::try_from(&mut ev.lambda[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 0]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 2]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 0]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 27]>::try_from(&mut ev.power[..]) else { return false; };
+    new_effort_inputs_body(ntval, nval, mdd, q, rhs, vdot, rates, v, pmat, mval, c, resid, lval, lambda, dx, flows, inputs, port_power, inertias, coefs, power, constraint_forces, powers, storage)
+}
+
+#[inline(always)]
+fn new_effort_inputs_body(ntval: &[f64; 0], nval: &[f64; 0], mdd: &[f64; 0], q: &[f64; 9], rhs: &mut [f64; 0], vdot: &mut [f64; 9], rates: &[f64; 46], v: &[f64; 9], pmat: &[f64; 81], mval: &[f64; 0], c: &mut [f64; 9], resid: &mut [f64; 9], lval: &[f64; 52], lambda: &mut [f64; 9], dx: &mut [f64; 0], flows: &[f64; 31], inputs: &[f64; 2], port_power: &mut [f64; 2], inertias: &[(usize, usize, f64); 0], coefs: &[f64; 46], power: &mut [f64; 27], constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    c[0] = 0.0;
+    c[1] = 0.0;
+    c[2] = 0.0;
+    c[3] = 0.0;
+    c[4] = 0.0;
+    c[5] = 0.0;
+    c[6] = 0.0;
+    c[7] = 0.0;
+    c[8] = 0.0;
+    let adot_v = 0.0 + rates[44] * v[0];
+    if adot_v != 0.0 {
+        c[0] -= pmat[0] * adot_v;
+        c[1] -= pmat[9] * adot_v;
+        c[2] -= pmat[18] * adot_v;
+        c[3] -= pmat[27] * adot_v;
+        c[4] -= pmat[36] * adot_v;
+        c[5] -= pmat[45] * adot_v;
+        c[6] -= pmat[54] * adot_v;
+        c[7] -= pmat[63] * adot_v;
+        c[8] -= pmat[72] * adot_v;
+    }
+    let adot_v = 0.0 + rates[45] * v[8];
+    if adot_v != 0.0 {
+        c[0] -= pmat[1] * adot_v;
+        c[1] -= pmat[10] * adot_v;
+        c[2] -= pmat[19] * adot_v;
+        c[3] -= pmat[28] * adot_v;
+        c[4] -= pmat[37] * adot_v;
+        c[5] -= pmat[46] * adot_v;
+        c[6] -= pmat[55] * adot_v;
+        c[7] -= pmat[64] * adot_v;
+        c[8] -= pmat[73] * adot_v;
+    }
+    let adot_v = 0.0 + rates[8] * v[1] + rates[9] * v[2];
+    if adot_v != 0.0 {
+        c[0] -= pmat[2] * adot_v;
+        c[1] -= pmat[11] * adot_v;
+        c[2] -= pmat[20] * adot_v;
+        c[3] -= pmat[29] * adot_v;
+        c[4] -= pmat[38] * adot_v;
+        c[5] -= pmat[47] * adot_v;
+        c[6] -= pmat[56] * adot_v;
+        c[7] -= pmat[65] * adot_v;
+        c[8] -= pmat[74] * adot_v;
+    }
+    let adot_v = 0.0 + rates[10] * v[2] + rates[11] * v[3];
+    if adot_v != 0.0 {
+        c[0] -= pmat[3] * adot_v;
+        c[1] -= pmat[12] * adot_v;
+        c[2] -= pmat[21] * adot_v;
+        c[3] -= pmat[30] * adot_v;
+        c[4] -= pmat[39] * adot_v;
+        c[5] -= pmat[48] * adot_v;
+        c[6] -= pmat[57] * adot_v;
+        c[7] -= pmat[66] * adot_v;
+        c[8] -= pmat[75] * adot_v;
+    }
+    let adot_v = 0.0 + rates[12] * v[3] + rates[13] * v[4];
+    if adot_v != 0.0 {
+        c[0] -= pmat[4] * adot_v;
+        c[1] -= pmat[13] * adot_v;
+        c[2] -= pmat[22] * adot_v;
+        c[3] -= pmat[31] * adot_v;
+        c[4] -= pmat[40] * adot_v;
+        c[5] -= pmat[49] * adot_v;
+        c[6] -= pmat[58] * adot_v;
+        c[7] -= pmat[67] * adot_v;
+        c[8] -= pmat[76] * adot_v;
+    }
+    let adot_v = 0.0 + rates[26] * v[4] + rates[27] * v[5];
+    if adot_v != 0.0 {
+        c[0] -= pmat[5] * adot_v;
+        c[1] -= pmat[14] * adot_v;
+        c[2] -= pmat[23] * adot_v;
+        c[3] -= pmat[32] * adot_v;
+        c[4] -= pmat[41] * adot_v;
+        c[5] -= pmat[50] * adot_v;
+        c[6] -= pmat[59] * adot_v;
+        c[7] -= pmat[68] * adot_v;
+        c[8] -= pmat[77] * adot_v;
+    }
+    let adot_v = 0.0 + rates[28] * v[5] + rates[29] * v[6];
+    if adot_v != 0.0 {
+        c[0] -= pmat[6] * adot_v;
+        c[1] -= pmat[15] * adot_v;
+        c[2] -= pmat[24] * adot_v;
+        c[3] -= pmat[33] * adot_v;
+        c[4] -= pmat[42] * adot_v;
+        c[5] -= pmat[51] * adot_v;
+        c[6] -= pmat[60] * adot_v;
+        c[7] -= pmat[69] * adot_v;
+        c[8] -= pmat[78] * adot_v;
+    }
+    let adot_v = 0.0 + rates[30] * v[6] + rates[31] * v[7];
+    if adot_v != 0.0 {
+        c[0] -= pmat[7] * adot_v;
+        c[1] -= pmat[16] * adot_v;
+        c[2] -= pmat[25] * adot_v;
+        c[3] -= pmat[34] * adot_v;
+        c[4] -= pmat[43] * adot_v;
+        c[5] -= pmat[52] * adot_v;
+        c[6] -= pmat[61] * adot_v;
+        c[7] -= pmat[70] * adot_v;
+        c[8] -= pmat[79] * adot_v;
+    }
+    let adot_v = 0.0 + rates[32] * v[7] + rates[33] * v[8];
+    if adot_v != 0.0 {
+        c[0] -= pmat[8] * adot_v;
+        c[1] -= pmat[17] * adot_v;
+        c[2] -= pmat[26] * adot_v;
+        c[3] -= pmat[35] * adot_v;
+        c[4] -= pmat[44] * adot_v;
+        c[5] -= pmat[53] * adot_v;
+        c[6] -= pmat[62] * adot_v;
+        c[7] -= pmat[71] * adot_v;
+        c[8] -= pmat[80] * adot_v;
+    }
+    resid[0] = q[0] - (0.0);
+    resid[1] = q[1] - (0.0);
+    resid[2] = q[2] - (0.0);
+    resid[3] = q[3] - (0.0);
+    resid[4] = q[4] - (0.0);
+    resid[5] = q[5] - (0.0);
+    resid[6] = q[6] - (0.0);
+    resid[7] = q[7] - (0.0);
+    resid[8] = q[8] - (0.0);
+    vdot[0] = (0.0) + c[0];
+    vdot[1] = (0.0) + c[1];
+    vdot[2] = (0.0) + c[2];
+    vdot[3] = (0.0) + c[3];
+    vdot[4] = (0.0) + c[4];
+    vdot[5] = (0.0) + c[5];
+    vdot[6] = (0.0) + c[6];
+    vdot[7] = (0.0) + c[7];
+    vdot[8] = (0.0) + c[8];
+    let mut change: f64 = 0.0;
+    if constraint_forces {
+        resid[0] = 0.0 - q[0];
+        resid[1] = 0.0 - q[1];
+        resid[2] = 0.0 - q[2];
+        resid[3] = 0.0 - q[3];
+        resid[4] = 0.0 - q[4];
+        resid[5] = 0.0 - q[5];
+        resid[6] = 0.0 - q[6];
+        resid[7] = 0.0 - q[7];
+        resid[8] = 0.0 - q[8];
+        let l = 0.0 + lval[0] * resid[0];
+        change = change.max((l - lambda[0]).abs());
+        lambda[0] = l;
+        let l = 0.0 + lval[1] * resid[1] + lval[2] * resid[2] + lval[3] * resid[3] + lval[4] * resid[4] + lval[5] * resid[5] + lval[6] * resid[6] + lval[7] * resid[7] + lval[8] * resid[8];
+        change = change.max((l - lambda[1]).abs());
+        lambda[1] = l;
+        let l = 0.0 + lval[9] * resid[1] + lval[10] * resid[2] + lval[11] * resid[3] + lval[12] * resid[4] + lval[13] * resid[5] + lval[14] * resid[6];
+        change = change.max((l - lambda[2]).abs());
+        lambda[2] = l;
+        let l = 0.0 + lval[15] * resid[1] + lval[16] * resid[2] + lval[17] * resid[3] + lval[18] * resid[4] + lval[19] * resid[5] + lval[20] * resid[6];
+        change = change.max((l - lambda[3]).abs());
+        lambda[3] = l;
+        let l = 0.0 + lval[21] * resid[1] + lval[22] * resid[2] + lval[23] * resid[3] + lval[24] * resid[4] + lval[25] * resid[5] + lval[26] * resid[6];
+        change = change.max((l - lambda[4]).abs());
+        lambda[4] = l;
+        let l = 0.0 + lval[27] * resid[1] + lval[28] * resid[2] + lval[29] * resid[3] + lval[30] * resid[4] + lval[31] * resid[5] + lval[32] * resid[6];
+        change = change.max((l - lambda[5]).abs());
+        lambda[5] = l;
+        let l = 0.0 + lval[33] * resid[1] + lval[34] * resid[2] + lval[35] * resid[3] + lval[36] * resid[4] + lval[37] * resid[5] + lval[38] * resid[6];
+        change = change.max((l - lambda[6]).abs());
+        lambda[6] = l;
+        let l = 0.0 + lval[39] * resid[1] + lval[40] * resid[2] + lval[41] * resid[3] + lval[42] * resid[4] + lval[43] * resid[5] + lval[44] * resid[6];
+        change = change.max((l - lambda[7]).abs());
+        lambda[7] = l;
+        let l = 0.0 + lval[45] * resid[1] + lval[46] * resid[2] + lval[47] * resid[3] + lval[48] * resid[4] + lval[49] * resid[5] + lval[50] * resid[6] + lval[51] * resid[7];
+        change = change.max((l - lambda[8]).abs());
+        lambda[8] = l;
+    }
+    if powers {
+        port_power[0] = lambda[0] * inputs[0];
+        port_power[1] = lambda[1] * inputs[1];
     }
     true
 }

@@ -2,7 +2,7 @@
 //! VehiclePitch with nothing removed (its default parameters).
 //! The layer runs it when a unit's layout has this pattern and interprets every other.
 
-#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut)]
+#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut, unused_assignments)]
 
 use energy::kernel::Kernel;
 use energy::{Evaluator, Layout};
@@ -62,6 +62,7 @@ pub static FULL: Kernel = Kernel {
     prepare,
     respond,
     finish,
+    new_effort_inputs,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -583,6 +584,107 @@ fn finish_body(rhs: &[f64; 7], flows: &[f64; 29], dx: &mut [f64; 16], inertias: 
         port_power[0] = inputs[0] * flows[28];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6];
         *source_power = source - preload_power;
+    }
+    true
+}
+
+fn new_effort_inputs(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(q_laws) = <&mut [f64; 7]>::try_from(&mut ev.q_laws[..]) else { return false; };
+    let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return false; };
+    let Ok(ntval) = <&[f64; 7]>::try_from(&layout.sparse.nt.val[..]) else { return false; };
+    let Ok(nval) = <&[f64; 7]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(mdd) = <&[f64; 49]>::try_from(&layout.mdd.data[..]) else { return false; };
+    let Ok(rhs) = <&mut [f64; 7]>::try_from(&mut ev.rhs[..]) else { return false; };
+    let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return false; };
+    let Ok(inv) = <&[f64; 7]>::try_from(&layout.mdd_envelope.inv_diag()[..]) else { return false; };
+    let Ok(g) = <&mut [f64; 7]>::try_from(&mut ev.gathered[..]) else { return false; };
+    let Ok(mval) = <&[f64; 13]>::try_from(&layout.sparse.mass.val[..]) else { return false; };
+    let Ok(lval) = <&[f64; 0]>::try_from(&layout.sparse.lambda.val[..]) else { return false; };
+    let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return false; };
+    let Ok(lambda) = <&mut [f64; 0]>::try_from(&mut ev.lambda[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 16]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 9]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
+    new_effort_inputs_body(coefs, inputs, q_laws, q, ntval, nval, mdd, rhs, vdot, inv, g, mval, lval, resid, lambda, dx, flows, port_power, inertias, power, constraint_forces, powers, storage)
+}
+
+#[inline(always)]
+fn new_effort_inputs_body(coefs: &[f64; 51], inputs: &[f64; 1], q_laws: &mut [f64; 7], q: &mut [f64; 7], ntval: &[f64; 7], nval: &[f64; 7], mdd: &[f64; 49], rhs: &mut [f64; 7], vdot: &mut [f64; 7], inv: &[f64; 7], g: &mut [f64; 7], mval: &[f64; 13], lval: &[f64; 0], resid: &mut [f64; 7], lambda: &mut [f64; 0], dx: &mut [f64; 16], flows: &[f64; 29], port_power: &mut [f64; 1], inertias: &[(usize, usize, f64); 9], power: &mut [f64; 26], constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    q[0] = q_laws[0];
+    q[1] = q_laws[1];
+    q[2] = q_laws[2];
+    q[3] = q_laws[3];
+    q[4] = q_laws[4];
+    q[5] = q_laws[5];
+    q[6] = q_laws[6];
+    q[6] += inputs[0];
+    rhs[0] = 0.0 + q[0];
+    rhs[1] = 0.0 + q[1];
+    rhs[2] = 0.0 + q[2];
+    rhs[3] = 0.0 + q[3];
+    rhs[4] = 0.0 + q[4];
+    rhs[5] = 0.0 + q[5];
+    rhs[6] = 0.0 + q[6];
+    g[0] = rhs[0];
+    g[1] = rhs[1];
+    g[2] = rhs[2];
+    g[3] = rhs[3];
+    g[4] = rhs[4];
+    g[5] = rhs[5];
+    g[6] = rhs[6];
+    g[0] = (g[0]) * inv[0];
+    g[1] = (g[1] - mdd[7] * g[0]) * inv[1];
+    g[2] = (g[2]) * inv[2];
+    g[3] = (g[3]) * inv[3];
+    g[4] = (g[4]) * inv[4];
+    g[5] = (g[5] - mdd[36] * g[1] - mdd[37] * g[2] - mdd[38] * g[3] - mdd[39] * g[4]) * inv[5];
+    g[6] = (g[6] - mdd[43] * g[1] - mdd[44] * g[2] - mdd[45] * g[3] - mdd[46] * g[4] - mdd[47] * g[5]) * inv[6];
+    g[6] = (g[6]) * inv[6];
+    g[5] = (g[5] - mdd[47] * g[6]) * inv[5];
+    g[4] = (g[4] - mdd[39] * g[5] - mdd[46] * g[6]) * inv[4];
+    g[3] = (g[3] - mdd[38] * g[5] - mdd[45] * g[6]) * inv[3];
+    g[2] = (g[2] - mdd[37] * g[5] - mdd[44] * g[6]) * inv[2];
+    g[1] = (g[1] - mdd[36] * g[5] - mdd[43] * g[6]) * inv[1];
+    g[0] = (g[0] - mdd[7] * g[1]) * inv[0];
+    rhs[0] = g[0];
+    rhs[1] = g[1];
+    rhs[2] = g[2];
+    rhs[3] = g[3];
+    rhs[4] = g[4];
+    rhs[5] = g[5];
+    rhs[6] = g[6];
+    vdot[0] = 0.0 + rhs[0];
+    vdot[1] = 0.0 + rhs[1];
+    vdot[2] = 0.0 + rhs[2];
+    vdot[3] = 0.0 + rhs[3];
+    vdot[4] = 0.0 + rhs[4];
+    vdot[5] = 0.0 + rhs[5];
+    vdot[6] = 0.0 + rhs[6];
+    let mut change: f64 = 0.0;
+    dx[0] = rhs[0];
+    dx[1] = rhs[1];
+    dx[2] = rhs[2];
+    dx[3] = rhs[3];
+    dx[4] = rhs[4];
+    dx[5] = rhs[5];
+    dx[6] = rhs[6];
+    if powers {
+        port_power[0] = inputs[0] * flows[28];
+    }
+    if powers && storage {
+        power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
+        power[1] = (inertias[1].2 * (0.0 + vdot[2]) + 0.0) * flows[1];
+        power[2] = (inertias[2].2 * (0.0 + vdot[1]) + 0.0) * flows[2];
+        power[4] = (inertias[3].2 * (0.0 + vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+        power[5] = (inertias[4].2 * (0.0 + vdot[3]) + 0.0) * flows[5];
+        power[8] = (inertias[5].2 * (0.0 + vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+        power[9] = (inertias[6].2 * (0.0 + vdot[4]) + 0.0) * flows[9];
+        power[15] = (inertias[7].2 * (0.0 + vdot[5] - vdot[1]) + 0.0) * flows[15];
+        power[22] = (inertias[8].2 * (0.0 + vdot[6] - vdot[1]) + 0.0) * flows[22];
     }
     true
 }

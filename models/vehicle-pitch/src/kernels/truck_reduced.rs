@@ -2,7 +2,7 @@
 //! VehiclePitch as the class VI truck's 99.22 % reduction leaves it (default parameters).
 //! The layer runs it when a unit's layout has this pattern and interprets every other.
 
-#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut)]
+#![allow(clippy::all, clippy::pedantic, unused_variables, unused_mut, unused_assignments)]
 
 use energy::kernel::Kernel;
 use energy::{Evaluator, Layout};
@@ -57,6 +57,7 @@ pub static TRUCK_REDUCED: Kernel = Kernel {
     prepare,
     respond,
     finish,
+    new_effort_inputs,
 };
 
 fn scatter(layout: &Layout, ev: &mut Evaluator, x: &[f64]) -> bool {
@@ -493,6 +494,88 @@ fn finish_body(rhs: &[f64; 2], flows: &[f64; 29], dx: &mut [f64; 6], inertias: &
         port_power[0] = inputs[0] * flows[28];
         let source: f64 = forces[0] * v[0] + forces[1] * v[1] + forces[2] * v[2] + forces[3] * v[3] + forces[4] * v[4] + forces[5] * v[5] + forces[6] * v[6];
         *source_power = source - preload_power;
+    }
+    true
+}
+
+fn new_effort_inputs(layout: &Layout, ev: &mut Evaluator, constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
+    let Ok(inputs) = <&[f64; 1]>::try_from(&ev.inputs[..]) else { return false; };
+    let Ok(q_laws) = <&mut [f64; 7]>::try_from(&mut ev.q_laws[..]) else { return false; };
+    let Ok(q) = <&mut [f64; 7]>::try_from(&mut ev.q[..]) else { return false; };
+    let Ok(ntval) = <&[f64; 3]>::try_from(&layout.sparse.nt.val[..]) else { return false; };
+    let Ok(nval) = <&[f64; 3]>::try_from(&layout.sparse.n.val[..]) else { return false; };
+    let Ok(mdd) = <&[f64; 4]>::try_from(&layout.mdd.data[..]) else { return false; };
+    let Ok(rhs) = <&mut [f64; 2]>::try_from(&mut ev.rhs[..]) else { return false; };
+    let Ok(vdot) = <&mut [f64; 7]>::try_from(&mut ev.vdot[..]) else { return false; };
+    let Ok(mval) = <&[f64; 10]>::try_from(&layout.sparse.mass.val[..]) else { return false; };
+    let Ok(lval) = <&[f64; 22]>::try_from(&layout.sparse.lambda.val[..]) else { return false; };
+    let Ok(resid) = <&mut [f64; 7]>::try_from(&mut ev.resid[..]) else { return false; };
+    let Ok(lambda) = <&mut [f64; 5]>::try_from(&mut ev.lambda[..]) else { return false; };
+    let Ok(dx) = <&mut [f64; 6]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
+    let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
+    let Ok(inertias) = <&[(usize, usize, f64); 5]>::try_from(&layout.plan.inertias[..]) else { return false; };
+    let Ok(power) = <&mut [f64; 26]>::try_from(&mut ev.power[..]) else { return false; };
+    new_effort_inputs_body(coefs, inputs, q_laws, q, ntval, nval, mdd, rhs, vdot, mval, lval, resid, lambda, dx, flows, port_power, inertias, power, constraint_forces, powers, storage)
+}
+
+#[inline(always)]
+fn new_effort_inputs_body(coefs: &[f64; 51], inputs: &[f64; 1], q_laws: &mut [f64; 7], q: &mut [f64; 7], ntval: &[f64; 3], nval: &[f64; 3], mdd: &[f64; 4], rhs: &mut [f64; 2], vdot: &mut [f64; 7], mval: &[f64; 10], lval: &[f64; 22], resid: &mut [f64; 7], lambda: &mut [f64; 5], dx: &mut [f64; 6], flows: &[f64; 29], port_power: &mut [f64; 1], inertias: &[(usize, usize, f64); 5], power: &mut [f64; 26], constraint_forces: bool, powers: bool, storage: bool) -> bool {
+    q[0] = q_laws[0];
+    q[1] = q_laws[1];
+    q[2] = q_laws[2];
+    q[3] = q_laws[3];
+    q[4] = q_laws[4];
+    q[5] = q_laws[5];
+    q[6] = q_laws[6];
+    q[6] += inputs[0];
+    rhs[0] = 0.0 + ntval[0] * q[0] + q[5];
+    rhs[1] = 0.0 + q[6];
+    rhs[0] *= mdd[0];
+    rhs[1] *= mdd[3];
+    vdot[0] = 0.0 + nval[0] * rhs[0];
+    vdot[1] = 0.0;
+    vdot[2] = 0.0;
+    vdot[3] = 0.0;
+    vdot[4] = 0.0;
+    vdot[5] = 0.0 + rhs[0];
+    vdot[6] = 0.0 + rhs[1];
+    let mut change: f64 = 0.0;
+    if constraint_forces {
+        resid[0] = 0.0 + mval[0] * vdot[0] + mval[1] * vdot[1] - q[0];
+        resid[1] = 0.0 + mval[2] * vdot[0] + mval[3] * vdot[1] + mval[4] * vdot[5] + mval[5] * vdot[6] - q[1];
+        resid[2] = 0.0 - q[2];
+        resid[3] = 0.0 - q[3];
+        resid[4] = 0.0 - q[4];
+        resid[5] = 0.0 + mval[6] * vdot[1] + mval[7] * vdot[5] - q[5];
+        let l = 0.0 + lval[0] * resid[0] + lval[1] * resid[1] + lval[2] * resid[2] + lval[3] * resid[5];
+        change = change.max((l - lambda[0]).abs());
+        lambda[0] = l;
+        let l = 0.0 + lval[4] * resid[0] + lval[5] * resid[1] + lval[6] * resid[2] + lval[7] * resid[5];
+        change = change.max((l - lambda[1]).abs());
+        lambda[1] = l;
+        let l = 0.0 + lval[8] * resid[0] + lval[9] * resid[1] + lval[10] * resid[2] + lval[11] * resid[5];
+        change = change.max((l - lambda[2]).abs());
+        lambda[2] = l;
+        let l = 0.0 + lval[12] * resid[0] + lval[13] * resid[1] + lval[14] * resid[2] + lval[15] * resid[3] + lval[16] * resid[5];
+        change = change.max((l - lambda[3]).abs());
+        lambda[3] = l;
+        let l = 0.0 + lval[17] * resid[0] + lval[18] * resid[1] + lval[19] * resid[2] + lval[20] * resid[4] + lval[21] * resid[5];
+        change = change.max((l - lambda[4]).abs());
+        lambda[4] = l;
+    }
+    dx[0] = rhs[0];
+    dx[1] = rhs[1];
+    if powers {
+        port_power[0] = inputs[0] * flows[28];
+    }
+    if powers && storage {
+        power[0] = (inertias[0].2 * (0.0 + vdot[0]) + 0.0) * flows[0];
+        power[4] = (inertias[1].2 * (0.0 + vdot[0] + coefs[5] * vdot[1]) + 0.0) * flows[4];
+        power[8] = (inertias[2].2 * (0.0 + vdot[0] + coefs[14] * vdot[1]) + 0.0) * flows[8];
+        power[15] = (inertias[3].2 * (0.0 + vdot[5] - vdot[1]) + 0.0) * flows[15];
+        power[22] = (inertias[4].2 * (0.0 + vdot[6] - vdot[1]) + 0.0) * flows[22];
     }
     true
 }
