@@ -122,7 +122,7 @@ pub struct StepView<'a> {
     pub own: &'a [f64],
 }
 
-/// Writes modulated rows (setting a row not declared modulated is refused: the
+/// Writes modulated rows (changing a row not declared modulated is refused: the
 /// evaluation fails with [`crate::solve::EvalError::Kinematics`] naming it).
 pub struct Kinematics<'a> {
     /// Time of the evaluation (s).
@@ -139,18 +139,19 @@ pub struct Kinematics<'a> {
     pub(crate) row_modulated: &'a [bool],
     /// A coefficient changed (then the projection and mass are updated).
     pub(crate) changed: bool,
-    /// The first row the model tried to set that is not declared modulated.
+    /// The first row not declared modulated whose coefficients the model tried to change.
     pub(crate) refused: Option<usize>,
 }
 
 impl Kinematics<'_> {
     fn write(&mut self, row: usize, coefs: &[f64], rates: &[f64]) {
         let (a, b) = (self.row_start[row], self.row_start[row + 1]);
-        if !self.coefs.is_empty() && !self.row_modulated[row] {
-            self.refused.get_or_insert(row);
-            return;
-        }
         if !self.coefs.is_empty() && self.coefs[a..b] != *coefs {
+            if !self.row_modulated[row] {
+                // Setting it to the values it has is harmless; changing it is refused.
+                self.refused.get_or_insert(row);
+                return;
+            }
             self.coefs[a..b].copy_from_slice(coefs);
             self.changed = true;
         }

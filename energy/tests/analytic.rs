@@ -278,11 +278,11 @@ fn a_pendulum_on_a_modulated_transformer_conserves_energy() {
     );
 }
 
-/// The pendulum with its second row not declared modulated: setting it is refused, with
+/// The pendulum with its second row not declared modulated: changing it is refused, with
 /// the element named (compiled kernels build in the ±1 of such rows, so a row that
 /// changed unannounced would run stale).
 #[test]
-fn setting_a_row_not_declared_modulated_is_refused_by_name() {
+fn changing_a_row_not_declared_modulated_is_refused_by_name() {
     #[derive(Clone)]
     struct Undeclared(Pendulum);
     impl EnergyModel for Undeclared {
@@ -309,18 +309,23 @@ fn setting_a_row_not_declared_modulated_is_refused_by_name() {
             self.0.initial_own_states(z)
         }
     }
-    let model = Undeclared(Pendulum {
+    let mut model = Undeclared(Pendulum {
         m: 2.0,
         l: 1.5,
         g: 9.81,
         theta0: 1.0,
     });
     let n = names(&["bob x", "bob y"]);
-    let err = Simulation::new(&model, &n, RemovalSet::NONE, Integrator::Rk4, 1e-3, 0.0)
-        .expect_err("the undeclared row was set");
-    let msg = err.to_string();
+    // At the start the model sets the row to the values it has: harmless, accepted.
+    let mut sim =
+        Simulation::new(&model, &n, RemovalSet::NONE, Integrator::Rk4, 1e-3, 0.0).unwrap();
+    // Once the angle moves, the row would change: refused, by name.
+    let msg = sim
+        .step(&mut model, 0.01)
+        .expect_err("the undeclared row was changed");
     assert!(
-        msg.contains("element 'bob y' row 0") && msg.contains("not declared modulated"),
+        msg.contains("changed the coefficients of element 'bob y' row 0")
+            && msg.contains("not declared modulated"),
         "{msg}"
     );
 }

@@ -17,7 +17,7 @@
 //! constraints are fine: values (coefficients, projections, masses) are read from the
 //! layout at run time; compiled in are the pattern (which index goes where) and the
 //! exact ±1 values of what cannot change after setup — the coefficients of rows not
-//! declared modulated (`Kinematics` refuses to set those) and the projections of
+//! declared modulated (`Kinematics` refuses to change those) and the projections of
 //! unmodulated constraints. Those values are part of the pattern, so a layout whose ±1
 //! differ (another parameter value) is interpreted.
 //!
@@ -277,7 +277,7 @@ pub(crate) const UNIT: u8 = 1;
 pub(crate) const MINUS_UNIT: u8 = 2;
 
 /// The class of every kinematics coefficient: a row not declared modulated never changes
-/// after setup (`Kinematics` refuses to set it), so its ±1 coefficients are built in;
+/// after setup (`Kinematics` refuses to change it), so its ±1 coefficients are built in;
 /// a modulated row's are all read.
 pub(crate) fn coef_classes(layout: &Layout) -> impl Iterator<Item = u8> + '_ {
     (0..layout.row_start.len().saturating_sub(1)).flat_map(move |r| {

@@ -213,7 +213,7 @@ impl Evaluator {
             model.kinematics(&mut k);
             if let Some(row) = k.refused {
                 return Err(EvalError::Kinematics(format!(
-                    "at t = {t} s the model set the coefficients of {}, which is not declared modulated (only modulated rows may change after setup)",
+                    "the model changed the coefficients of {}, which is not declared modulated (only modulated rows may change after setup)",
                     layout.row_name(row)
                 )));
             }
