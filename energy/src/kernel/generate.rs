@@ -5,8 +5,8 @@
 //! Each part of an evaluation (flows, forces, accelerations, …) is written once as a
 //! [`Part`]: the arrays it binds and its statements. A part is emitted alone (what the
 //! interpreter's pieces call, e.g. inside the massless Newton solve) and fused with its
-//! neighbours into the three calls of a whole evaluation (`prepare`, `respond`,
-//! `finish`), which bind each array once.
+//! neighbours into the calls of a whole evaluation (`prepare`, `respond`, `finish`) and
+//! of one with only new effort inputs (`new_effort_inputs`), which bind each array once.
 
 use std::fmt::Write;
 
@@ -77,8 +77,9 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     let (accelerations, lambda) = (g.accelerations(), g.constraint_forces());
     let (derivatives, powers, inertia) = (g.derivatives(), g.powers(), g.inertia_powers());
     let (clear, effort_ports) = (g.clear_laws(), g.effort_ports(true));
+    const EV: &str = "&mut Evaluator";
     let one = |w: &mut String, f: &str, extra: &[(&str, &str)], part: &Part| {
-        emit(w, f, extra, "bool", "false", &[Block::Always(part)], "true");
+        emit(w, f, EV, extra, "bool", &[Block::Always(part)], "true");
     };
     one(w, "scatter", &[("x", "&[f64]")], &scatter);
     one(w, "flows", &[], &flows);
@@ -87,9 +88,9 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     emit(
         w,
         "constraint_forces",
+        EV,
         &[],
         "Option<f64>",
-        "None",
         &[
             Block::Line("let mut change: f64 = 0.0;"),
             Block::Always(&lambda),
@@ -99,13 +100,25 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     one(w, "derivatives", &[], &derivatives);
     one(w, "powers", &[], &powers);
     one(w, "inertia_powers", &[], &inertia);
-    g.stage_sums(w);
+    emit(
+        w,
+        "stage_sums",
+        "&Evaluator",
+        &[
+            ("acc", "&mut [f64]"),
+            ("port_acc", "&mut [f64]"),
+            ("weight", "f64"),
+        ],
+        "bool",
+        &[Block::Always(&g.stage_sums())],
+        "true",
+    );
     emit(
         w,
         "prepare",
+        EV,
         &[("x", "&[f64]")],
         "bool",
-        "false",
         &[
             Block::Always(&scatter),
             Block::Always(&g.flow_inputs()),
@@ -117,9 +130,9 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     emit(
         w,
         "respond",
+        EV,
         &[("constraint_forces", "bool")],
         "Option<f64>",
-        "None",
         &[
             Block::Always(&gather),
             Block::Always(&effort_ports),
@@ -132,9 +145,9 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     emit(
         w,
         "finish",
+        EV,
         &[("powers", "bool"), ("storage", "bool")],
         "bool",
-        "false",
         &[
             Block::Always(&derivatives),
             Block::If("powers && storage", &inertia),
@@ -145,13 +158,13 @@ pub fn generate(layout: &Layout, name: &str, origin: &str) -> Result<String, Str
     emit(
         w,
         "new_effort_inputs",
+        EV,
         &[
             ("constraint_forces", "bool"),
             ("powers", "bool"),
             ("storage", "bool"),
         ],
         "bool",
-        "false",
         &[
             Block::Always(&g.effort_ports(false)),
             Block::Always(&accelerations),
@@ -256,20 +269,21 @@ enum Block<'a> {
     Line(&'static str),
 }
 
-/// Writes `fn f(layout, ev, extra…) -> ret`: the union of its parts' arrays, each bound
-/// once (mutably if any part writes it; the binding returns `fail` when the buffer has
-/// another length), handed to `f_body`, which runs the blocks in order and returns
+/// Writes `fn f(layout, ev: <ev>, extra…) -> ret` (`ret` is `bool` or `Option<f64>`): the
+/// union of its parts' arrays, each bound once (mutably if any part writes it; the
+/// binding returns `false` or `None` when the buffer has another length), handed to `f_body`, which runs the blocks in order and returns
 /// `last`. The body takes every array as an argument so the compiler knows they do not
 /// overlap (it keeps values in registers across stores); it is inlined.
 fn emit(
     w: &mut String,
     f: &str,
+    ev: &str,
     extra: &[(&str, &str)],
     ret: &str,
-    fail: &str,
     blocks: &[Block<'_>],
     last: &str,
 ) {
+    let fail = if ret == "bool" { "false" } else { "None" };
     let mut binds: Vec<(&Bind, bool)> = Vec::new();
     for block in blocks {
         let (Block::Always(p) | Block::If(_, p)) = block else {
@@ -283,10 +297,7 @@ fn emit(
         }
     }
     let outer: String = extra.iter().map(|(n, t)| format!(", {n}: {t}")).collect();
-    let _ = writeln!(
-        w,
-        "\nfn {f}(layout: &Layout, ev: &mut Evaluator{outer}) -> {ret} {{"
-    );
+    let _ = writeln!(w, "\nfn {f}(layout: &Layout, ev: {ev}{outer}) -> {ret} {{");
     let mut params = Vec::new();
     let mut args = Vec::new();
     for &(b, mutable) in &binds {
@@ -744,16 +755,12 @@ impl Gen<'_> {
         p
     }
 
+    /// The massive rates and the compliance flows into the derivative.
     fn derivatives(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
-        let mut p = Part::default();
-        p.f64s("rhs", "ev.rhs", ev.rhs.len())
-            .f64s("flows", "ev.flows", ev.flows.len())
-            .f64s_mut("dx", "ev.dx", ev.dx.len());
+        let mut p = self.massive_rates();
+        p.f64s("flows", "ev.flows", ev.flows.len());
         let nd = l.massive.len();
-        for (k, &j) in l.massive.iter().enumerate() {
-            st!(p, "dx[{k}] = rhs[{j}];");
-        }
         for (k, &r) in l.plan.compliance_rows.iter().enumerate() {
             st!(p, "dx[{}] = flows[{r}];", nd + k);
         }
@@ -830,12 +837,9 @@ impl Gen<'_> {
         p
     }
 
-    fn stage_sums(&self, w: &mut String) {
+    /// A stage's weighted dissipator and port powers added to the step's sums.
+    fn stage_sums(&self) -> Part {
         let (l, ev) = (self.layout, self.ev);
-        let _ = writeln!(
-            w,
-            "\nfn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [f64], weight: f64) -> bool {{"
-        );
         let mut p = Part::default();
         p.f64s("power", "ev.power", ev.power.len())
             .f64s("port_power", "ev.port_power", ev.port_power.len())
@@ -847,17 +851,6 @@ impl Gen<'_> {
         for k in 0..ev.port_power.len() {
             st!(p, "port_acc[{k}] += weight * port_power[{k}];");
         }
-        for b in &p.binds {
-            let m = if b.mutable { "mut " } else { "" };
-            let _ = writeln!(
-                w,
-                "    let Ok({}) = <&{m}[{}; {}]>::try_from(&{m}{}[..]) else {{ return false; }};",
-                b.name, b.ty, b.len, b.expr
-            );
-        }
-        for s in &p.stmts {
-            let _ = writeln!(w, "    {s}");
-        }
-        let _ = writeln!(w, "    true\n}}");
+        p
     }
 }

@@ -345,12 +345,7 @@ impl Evaluator {
             if iterations > 0 {
                 self.clear_laws(layout);
             }
-            let (read, input_read) = {
-                let mut ctx = self.context(layout, t, own);
-                model.efforts(&mut ctx);
-                (ctx.constraint_read, ctx.input_read.get())
-            };
-            self.input_read |= input_read;
+            let read = self.model_laws(layout, model, t, own);
             if layout.has_modulated_rows {
                 self.kinematic_rates(layout, model, t, own);
             }
@@ -360,11 +355,7 @@ impl Evaluator {
                 Some(change) => change,
                 // Not for a layout whose `prepare` ran; the interpreter's pieces then.
                 None => {
-                    self.gather_forces(layout);
-                    if !layout.plan.effort_ports.is_empty() {
-                        self.q_laws.copy_from_slice(&self.q);
-                        self.add_effort_ports(layout);
-                    }
+                    self.forces_from_laws(layout);
                     self.accelerations(layout);
                     if lambda {
                         self.constraint_forces(layout)
@@ -566,15 +557,33 @@ impl Evaluator {
         t: f64,
         own: &[f64],
     ) -> bool {
-        let plan = &layout.plan;
         self.clear_laws(layout);
+        let read = self.model_laws(layout, model, t, own);
+        self.forces_from_laws(layout);
+        read
+    }
+
+    /// The model's laws at the current flows (their efforts and source forces); returns
+    /// whether a law read a constraint force, and notes whether one read a port input.
+    fn model_laws<M: EnergyModel + ?Sized>(
+        &mut self,
+        layout: &Layout,
+        model: &M,
+        t: f64,
+        own: &[f64],
+    ) -> bool {
         let (read, input_read) = {
             let mut ctx = self.context(layout, t, own);
             model.efforts(&mut ctx);
             (ctx.constraint_read, ctx.input_read.get())
         };
         self.input_read |= input_read;
-        // Generalized forces.
+        read
+    }
+
+    /// The generalized forces from the laws' efforts (compiled or interpreted), saved as
+    /// `q_laws`, with the effort ports' inputs added.
+    fn forces_from_laws(&mut self, layout: &Layout) {
         if !layout
             .kernel
             .get()
@@ -582,11 +591,10 @@ impl Evaluator {
         {
             self.gather_forces(layout);
         }
-        if !plan.effort_ports.is_empty() {
+        if !layout.plan.effort_ports.is_empty() {
             self.q_laws.copy_from_slice(&self.q);
             self.add_effort_ports(layout);
         }
-        read
     }
 
     /// Whether the constraint forces' last `change` is below their settling tolerance.

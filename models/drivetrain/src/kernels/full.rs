@@ -253,13 +253,13 @@ fn constraint_forces_body(mval: &[f64; 7], lval: &[f64; 2], vdot: &[f64; 9], q: 
 
 fn derivatives(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
-    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 14]>::try_from(&mut ev.dx[..]) else { return false; };
-    derivatives_body(rhs, flows, dx)
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
+    derivatives_body(rhs, dx, flows)
 }
 
 #[inline(always)]
-fn derivatives_body(rhs: &[f64; 7], flows: &[f64; 31], dx: &mut [f64; 14]) -> bool {
+fn derivatives_body(rhs: &[f64; 7], dx: &mut [f64; 14], flows: &[f64; 31]) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
@@ -340,6 +340,11 @@ fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [
     let Ok(port_power) = <&[f64; 2]>::try_from(&ev.port_power[..]) else { return false; };
     let Ok(acc) = <&mut [f64; 27]>::try_from(&mut acc[..]) else { return false; };
     let Ok(port_acc) = <&mut [f64; 2]>::try_from(&mut port_acc[..]) else { return false; };
+    stage_sums_body(power, port_power, acc, port_acc, weight)
+}
+
+#[inline(always)]
+fn stage_sums_body(power: &[f64; 27], port_power: &[f64; 2], acc: &mut [f64; 27], port_acc: &mut [f64; 2], weight: f64) -> bool {
     acc[0] += weight * power[0];
     acc[2] += weight * power[2];
     acc[3] += weight * power[3];
@@ -536,8 +541,8 @@ fn respond_body(coefs: &[f64; 46], forces: &[f64; 9], efforts: &[f64; 31], q: &m
 
 fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> bool {
     let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
-    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 14]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(flows) = <&[f64; 31]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(inertias) = <&[(usize, usize, f64); 7]>::try_from(&layout.plan.inertias[..]) else { return false; };
     let Ok(coefs) = <&[f64; 46]>::try_from(&layout.coefs[..]) else { return false; };
     let Ok(vdot) = <&[f64; 9]>::try_from(&ev.vdot[..]) else { return false; };
@@ -550,11 +555,11 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     let Ok(v) = <&[f64; 9]>::try_from(&ev.v[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 2]>::try_from(&mut ev.port_power[..]) else { return false; };
     let source_power = &mut ev.source_power;
-    finish_body(rhs, flows, dx, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
+    finish_body(rhs, dx, flows, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
 }
 
 #[inline(always)]
-fn finish_body(rhs: &[f64; 7], flows: &[f64; 31], dx: &mut [f64; 14], inertias: &[(usize, usize, f64); 7], coefs: &[f64; 46], vdot: &[f64; 9], power: &mut [f64; 27], preloads: &[(usize, usize, f64); 0], efforts: &[f64; 31], inputs: &[f64; 2], lambda: &[f64; 2], forces: &[f64; 9], v: &[f64; 9], port_power: &mut [f64; 2], source_power: &mut f64, powers: bool, storage: bool) -> bool {
+fn finish_body(rhs: &[f64; 7], dx: &mut [f64; 14], flows: &[f64; 31], inertias: &[(usize, usize, f64); 7], coefs: &[f64; 46], vdot: &[f64; 9], power: &mut [f64; 27], preloads: &[(usize, usize, f64); 0], efforts: &[f64; 31], inputs: &[f64; 2], lambda: &[f64; 2], forces: &[f64; 9], v: &[f64; 9], port_power: &mut [f64; 2], source_power: &mut f64, powers: bool, storage: bool) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];

@@ -244,13 +244,13 @@ fn constraint_forces_body(mval: &[f64; 13], lval: &[f64; 0], vdot: &[f64; 7], q:
 
 fn derivatives(layout: &Layout, ev: &mut Evaluator) -> bool {
     let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
-    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 16]>::try_from(&mut ev.dx[..]) else { return false; };
-    derivatives_body(rhs, flows, dx)
+    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
+    derivatives_body(rhs, dx, flows)
 }
 
 #[inline(always)]
-fn derivatives_body(rhs: &[f64; 7], flows: &[f64; 29], dx: &mut [f64; 16]) -> bool {
+fn derivatives_body(rhs: &[f64; 7], dx: &mut [f64; 16], flows: &[f64; 29]) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
@@ -329,6 +329,11 @@ fn stage_sums(layout: &Layout, ev: &Evaluator, acc: &mut [f64], port_acc: &mut [
     let Ok(port_power) = <&[f64; 1]>::try_from(&ev.port_power[..]) else { return false; };
     let Ok(acc) = <&mut [f64; 26]>::try_from(&mut acc[..]) else { return false; };
     let Ok(port_acc) = <&mut [f64; 1]>::try_from(&mut port_acc[..]) else { return false; };
+    stage_sums_body(power, port_power, acc, port_acc, weight)
+}
+
+#[inline(always)]
+fn stage_sums_body(power: &[f64; 26], port_power: &[f64; 1], acc: &mut [f64; 26], port_acc: &mut [f64; 1], weight: f64) -> bool {
     acc[3] += weight * power[3];
     acc[7] += weight * power[7];
     acc[11] += weight * power[11];
@@ -525,8 +530,8 @@ fn respond_body(coefs: &[f64; 51], forces: &[f64; 7], efforts: &[f64; 29], q: &m
 
 fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> bool {
     let Ok(rhs) = <&[f64; 7]>::try_from(&ev.rhs[..]) else { return false; };
-    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(dx) = <&mut [f64; 16]>::try_from(&mut ev.dx[..]) else { return false; };
+    let Ok(flows) = <&[f64; 29]>::try_from(&ev.flows[..]) else { return false; };
     let Ok(inertias) = <&[(usize, usize, f64); 9]>::try_from(&layout.plan.inertias[..]) else { return false; };
     let Ok(coefs) = <&[f64; 51]>::try_from(&layout.coefs[..]) else { return false; };
     let Ok(vdot) = <&[f64; 7]>::try_from(&ev.vdot[..]) else { return false; };
@@ -539,11 +544,11 @@ fn finish(layout: &Layout, ev: &mut Evaluator, powers: bool, storage: bool) -> b
     let Ok(v) = <&[f64; 7]>::try_from(&ev.v[..]) else { return false; };
     let Ok(port_power) = <&mut [f64; 1]>::try_from(&mut ev.port_power[..]) else { return false; };
     let source_power = &mut ev.source_power;
-    finish_body(rhs, flows, dx, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
+    finish_body(rhs, dx, flows, inertias, coefs, vdot, power, preloads, efforts, inputs, lambda, forces, v, port_power, source_power, powers, storage)
 }
 
 #[inline(always)]
-fn finish_body(rhs: &[f64; 7], flows: &[f64; 29], dx: &mut [f64; 16], inertias: &[(usize, usize, f64); 9], coefs: &[f64; 51], vdot: &[f64; 7], power: &mut [f64; 26], preloads: &[(usize, usize, f64); 4], efforts: &[f64; 29], inputs: &[f64; 1], lambda: &[f64; 0], forces: &[f64; 7], v: &[f64; 7], port_power: &mut [f64; 1], source_power: &mut f64, powers: bool, storage: bool) -> bool {
+fn finish_body(rhs: &[f64; 7], dx: &mut [f64; 16], flows: &[f64; 29], inertias: &[(usize, usize, f64); 9], coefs: &[f64; 51], vdot: &[f64; 7], power: &mut [f64; 26], preloads: &[(usize, usize, f64); 4], efforts: &[f64; 29], inputs: &[f64; 1], lambda: &[f64; 0], forces: &[f64; 7], v: &[f64; 7], port_power: &mut [f64; 1], source_power: &mut f64, powers: bool, storage: bool) -> bool {
     dx[0] = rhs[0];
     dx[1] = rhs[1];
     dx[2] = rhs[2];
