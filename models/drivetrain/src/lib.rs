@@ -17,7 +17,7 @@ pub mod model;
 pub mod params;
 pub mod shift;
 
-use energy::{ElementInfo, EnergyDomain, Integrator};
+use energy::{ElementInfo, EnergyDomain, Integrator, Simulation};
 use fmu_export::{Declarations, InstanceContext, ModelError, ModelInfo, Unit, UnitModel};
 use model_description::{PortInput, PowerPort};
 
@@ -55,20 +55,30 @@ pub struct Outputs {
     pub dissipation: f64,
 }
 
+/// Coupling torque on the turbine (N·m; 0 with the coupling removed).
+fn turbine_torque(u: &Fmu, s: &Simulation) -> f64 {
+    if u.removed.contains(idx::FLUID_COUPLING) {
+        0.0
+    } else {
+        -s.effort(idx::FLUID_COUPLING, 1)
+    }
+}
+
+/// The gear (ratio and blend) at the simulation's time.
+fn gear(u: &Fmu, s: &Simulation) -> shift::GearNow {
+    u.model.shift.gear_at(&u.model.params, s.time)
+}
+
 /// The outputs of `u`.
 pub fn outputs(u: &Fmu) -> Outputs {
     let Some(s) = u.sim() else {
         return Outputs::default();
     };
-    let g = u.model.shift.gear_at(&u.model.params, s.time);
+    let g = gear(u, s);
     Outputs {
         pump_torque: s.port_effort(PUMP_PORT),
         drive_torque: -s.port_effort(WHEEL_PORT),
-        turbine_torque: if u.removed.contains(idx::FLUID_COUPLING) {
-            0.0
-        } else {
-            -s.effort(idx::FLUID_COUPLING, 1)
-        },
+        turbine_torque: turbine_torque(u, s),
         turbine_speed: s.velocity(node::TURBINE),
         output_speed: s.velocity(node::T_I2),
         gear_ratio: g.ratio,
@@ -82,6 +92,13 @@ pub fn outputs(u: &Fmu) -> Outputs {
             .map(|&i| s.eval.power[i])
             .sum(),
     }
+}
+
+/// A getter of one output: its value from the unit and its simulation (0 before
+/// initialization). Each computes only its own value, since the glue reads every output
+/// after each step (to refuse a non-finite one).
+fn getter(get: fn(&Fmu, &Simulation) -> f64) -> impl Fn(&Fmu) -> f64 {
+    move |u: &Fmu| u.sim().map_or(0.0, |s| get(u, s))
 }
 
 impl UnitModel for Drivetrain {
@@ -129,15 +146,15 @@ impl UnitModel for Drivetrain {
         fmu_export::real!(v, Fmu, Input, "engine_speed", "rad/s", "pump (crankshaft) speed", rw model.inputs.engine_speed);
         fmu_export::real!(v, Fmu, Input, "wheel_speed", "rad/s", "driven wheel (axle) speed", rw model.inputs.wheel_speed);
         fmu_export::real!(v, Fmu, Input, "throttle", "", "driver demand 0..1, used by the shift logic", rw model.inputs.throttle).range(0.0, 1.0);
-        v.output("pump_torque", "N.m", |u: &Fmu| outputs(u).pump_torque).describe("load torque on the engine (coupling + charging pump)");
-        v.output("drive_torque", "N.m", |u: &Fmu| outputs(u).drive_torque).describe("total torque at the driven axle's wheels");
+        v.output("pump_torque", "N.m", getter(|_, s| s.port_effort(PUMP_PORT))).describe("load torque on the engine (coupling + charging pump)");
+        v.output("drive_torque", "N.m", getter(|_, s| -s.port_effort(WHEEL_PORT))).describe("total torque at the driven axle's wheels");
         v.integer_output("gear", |u: &Fmu| u.model.shift.gear).describe("commanded gear 1..4");
-        v.output("shifting", "", |u: &Fmu| outputs(u).shifting).describe("0 in gear, blend progress in (0,1) during a shift");
-        v.output("turbine_speed", "rad/s", |u: &Fmu| outputs(u).turbine_speed).describe("turbine speed");
-        v.output("output_speed", "rad/s", |u: &Fmu| outputs(u).output_speed).describe("transmission output speed");
-        v.local("turbine_torque", "N.m", |u: &Fmu| outputs(u).turbine_torque).describe("coupling torque on the turbine");
-        v.local("gear_ratio", "", |u: &Fmu| outputs(u).gear_ratio).describe("current (blended) gear ratio");
-        v.local("stored_energy", "J", |u: &Fmu| outputs(u).stored_energy).describe("kinetic + spring energy in the unit");
+        v.output("shifting", "", getter(|u, s| gear(u, s).blend)).describe("0 in gear, blend progress in (0,1) during a shift");
+        v.output("turbine_speed", "rad/s", getter(|_, s| s.velocity(node::TURBINE))).describe("turbine speed");
+        v.output("output_speed", "rad/s", getter(|_, s| s.velocity(node::T_I2))).describe("transmission output speed");
+        v.local("turbine_torque", "N.m", getter(turbine_torque)).describe("coupling torque on the turbine");
+        v.local("gear_ratio", "", getter(|u, s| gear(u, s).ratio)).describe("current (blended) gear ratio");
+        v.local("stored_energy", "J", getter(|_, s| s.balance.stored)).describe("kinetic + spring energy in the unit");
         fmu_export::real!(v, Fmu, Parameter, "omega_smooth", "rad/s", "speed scale of the smooth sign of Coulomb-like losses", rw model.params.omega_smooth);
         fmu_export::real!(v, Fmu, Parameter, "TC.K0", "", "capacity factor at stall, in rpm/sqrt(N.m)", rw model.params.tc_k0_rpm);
         fmu_export::real!(v, Fmu, Parameter, "TC.TR0", "", "stall torque ratio", rw model.params.tc_tr0);

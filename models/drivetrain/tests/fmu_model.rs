@@ -177,3 +177,36 @@ fn package_fmu_from_the_built_library() {
     fmu_export::package::package::<Drivetrain>(&library, &out).unwrap();
     println!("{}", out.display());
 }
+
+/// Each output variable's getter computes only its own value (the glue reads every
+/// output after each step); each must read what `outputs` gives, through a launch with
+/// shifts (so the blend and the blended ratio are not constant).
+#[test]
+fn every_output_variable_reads_what_outputs_gives() {
+    let mut m = Drivetrain::instantiate(&ctx()).unwrap();
+    m.model.inputs.engine_speed = 200.0;
+    m.model.inputs.throttle = 1.0;
+    m.exit_initialization(0.0).unwrap();
+    let mut blends = 0;
+    for k in 0..6000 {
+        let t = k as f64 * 1e-3;
+        m.model.inputs.wheel_speed = 2.0 + 8.0 * t;
+        m.do_step(t, 1e-3).unwrap();
+        let o = outputs(&m);
+        let expected = [
+            ("pump_torque", o.pump_torque),
+            ("drive_torque", o.drive_torque),
+            ("shifting", o.shifting),
+            ("turbine_speed", o.turbine_speed),
+            ("output_speed", o.output_speed),
+            ("turbine_torque", o.turbine_torque),
+            ("gear_ratio", o.gear_ratio),
+            ("stored_energy", o.stored_energy),
+        ];
+        for (name, value) in expected {
+            assert_eq!(by_name::get(&m, name), Some(value), "{name} at t = {t}");
+        }
+        blends += usize::from(o.shifting > 0.0);
+    }
+    assert!(blends > 0, "no shift blended in the launch");
+}

@@ -68,26 +68,43 @@ fn pitch(u: &Fmu, s: &Simulation) -> f64 {
     (side(0) - side(1)) / (der.p[0] - der.p[1])
 }
 
+/// Sum of the vertical tyre forces of axle `i` (N; the tyre lifting off reads 0).
+fn normal_load(s: &Simulation, i: usize) -> f64 {
+    (s.effort(tire(i, TIRE_C_TIRE), 0) + s.effort(tire(i, TIRE_B_TIRE), 0)).max(0.0)
+}
+
+/// Longitudinal tyre force of axle `i` (N).
+fn traction(s: &Simulation, i: usize) -> f64 {
+    s.effort(tire(i, TIRE_B_SLIP), 0)
+}
+
 /// The outputs of `u`.
 pub fn outputs(u: &Fmu) -> Outputs {
     let Some(s) = u.sim() else {
         return Outputs::default();
     };
-    let load = |i: usize| s.effort(tire(i, TIRE_C_TIRE), 0) + s.effort(tire(i, TIRE_B_TIRE), 0);
     Outputs {
         speed: s.velocity(V),
         acceleration: s.acceleration(V),
         pitch: pitch(u, s),
         position: s.own(POSITION),
-        normal_load: [load(0).max(0.0), load(1).max(0.0)],
-        traction: [
-            s.effort(tire(0, TIRE_B_SLIP), 0),
-            s.effort(tire(1, TIRE_B_SLIP), 0),
-        ],
+        normal_load: [normal_load(s, 0), normal_load(s, 1)],
+        traction: [traction(s, 0), traction(s, 1)],
         wheel_speed: [s.velocity(WF), s.velocity(WR)],
         gravity_power: s.eval.source_power,
     }
 }
+
+/// One output variable: name, unit, description, and its value from the unit and its
+/// simulation. Each computes only its own value: the glue reads every output after each
+/// step (to refuse a non-finite one), so a getter that computed all of them would make
+/// the step pay for all outputs once per output.
+type OutputRow = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn(&Fmu, &Simulation) -> f64,
+);
 
 impl UnitModel for VehiclePitch {
     const INFO: ModelInfo = ModelInfo {
@@ -122,27 +139,26 @@ impl UnitModel for VehiclePitch {
         fmu_export::real!(v, Fmu, Input, "drive_torque", "N.m", "drive torque on the rear (driven) wheels, total (port effort)", rw model.inputs.drive_torque);
         fmu_export::real!(v, Fmu, Input, "brake", "", "brake command 0..1 (clamped)", rw model.inputs.brake).range(0.0, 1.0);
         fmu_export::real!(v, Fmu, Input, "slope", "rad", "road grade, + uphill", rw model.inputs.slope);
-        type Row = (&'static str, &'static str, &'static str, fn(&Outputs) -> f64);
-        let outputs_table: [Row; 7] = [
-            ("wheel_speed", "rad/s", "rear (driven) wheel speed (port flow)", |o| o.wheel_speed[1]),
-            ("speed", "m/s", "vehicle forward speed", |o| o.speed),
-            ("acceleration", "m/s2", "vehicle forward acceleration", |o| o.acceleration),
-            ("pitch", "rad", "body pitch, + nose up", |o| o.pitch),
-            ("position", "m", "distance travelled", |o| o.position),
-            ("normal_load_front", "N", "front axle normal load", |o| o.normal_load[0]),
-            ("normal_load_rear", "N", "rear axle normal load", |o| o.normal_load[1]),
+        let outputs_table: [OutputRow; 7] = [
+            ("wheel_speed", "rad/s", "rear (driven) wheel speed (port flow)", |_, s| s.velocity(WR)),
+            ("speed", "m/s", "vehicle forward speed", |_, s| s.velocity(V)),
+            ("acceleration", "m/s2", "vehicle forward acceleration", |_, s| s.acceleration(V)),
+            ("pitch", "rad", "body pitch, + nose up", pitch),
+            ("position", "m", "distance travelled", |_, s| s.own(POSITION)),
+            ("normal_load_front", "N", "front axle normal load", |_, s| normal_load(s, 0)),
+            ("normal_load_rear", "N", "rear axle normal load", |_, s| normal_load(s, 1)),
         ];
         for (name, unit, text, get) in outputs_table {
-            v.output(name, unit, move |u: &Fmu| get(&outputs(u))).describe(text).initial(Initial::Exact);
+            v.output(name, unit, move |u: &Fmu| u.sim().map_or(0.0, |s| get(u, s))).describe(text).initial(Initial::Exact);
         }
-        let locals: [Row; 4] = [
-            ("front_wheel_speed", "rad/s", "front wheel speed", |o| o.wheel_speed[0]),
-            ("traction_front", "N", "front tyre longitudinal force", |o| o.traction[0]),
-            ("traction_rear", "N", "rear tyre longitudinal force", |o| o.traction[1]),
-            ("gravity.P", "W", "grade power (gravity not balanced by the static spring preloads)", |o| o.gravity_power),
+        let locals: [OutputRow; 4] = [
+            ("front_wheel_speed", "rad/s", "front wheel speed", |_, s| s.velocity(WF)),
+            ("traction_front", "N", "front tyre longitudinal force", |_, s| traction(s, 0)),
+            ("traction_rear", "N", "rear tyre longitudinal force", |_, s| traction(s, 1)),
+            ("gravity.P", "W", "grade power (gravity not balanced by the static spring preloads)", |_, s| s.eval.source_power),
         ];
         for (name, unit, text, get) in locals {
-            v.local(name, unit, move |u: &Fmu| get(&outputs(u))).describe(text);
+            v.local(name, unit, move |u: &Fmu| u.sim().map_or(0.0, |s| get(u, s))).describe(text);
         }
         v.local("port_energy", "J", |u: &Fmu| u.with_sim(|s| s.port_energy[WHEEL_PORT])).describe("energy in through the wheel port");
         v.local("total_activity", "J", |u: &Fmu| u.with_sim(Simulation::total_activity)).describe("sum of all element activities");

@@ -223,3 +223,44 @@ fn serialized_state_continues_bit_identically() {
     }
     assert_eq!(a.sim, b.sim);
 }
+
+/// Each output variable's getter computes only its own value (the glue reads every
+/// output after each step); each must read what `outputs` gives, driving and braking.
+#[test]
+fn every_output_variable_reads_what_outputs_gives() {
+    let mut m = instance();
+    m.exit_initialization(0.0).unwrap();
+    let mut driving = None;
+    for k in 0..4000 {
+        let t = k as f64 * 1e-3;
+        (m.model.inputs.drive_torque, m.model.inputs.brake) =
+            if t < 2.0 { (15_000.0, 0.0) } else { (0.0, 0.6) };
+        m.do_step(t, 1e-3).unwrap();
+        let o = outputs(&m);
+        let expected = [
+            ("wheel_speed", o.wheel_speed[1]),
+            ("speed", o.speed),
+            ("acceleration", o.acceleration),
+            ("pitch", o.pitch),
+            ("position", o.position),
+            ("normal_load_front", o.normal_load[0]),
+            ("normal_load_rear", o.normal_load[1]),
+            ("front_wheel_speed", o.wheel_speed[0]),
+            ("traction_front", o.traction[0]),
+            ("traction_rear", o.traction[1]),
+            ("gravity.P", o.gravity_power),
+        ];
+        for (name, value) in expected {
+            assert_eq!(by_name::get(&m, name), Some(value), "{name} at t = {t}");
+        }
+        if k == 1999 {
+            driving = Some(o);
+        }
+    }
+    // Not a trivial comparison of zeros: driven, the truck moves, squats and pushes.
+    let o = driving.unwrap();
+    assert!(
+        o.speed > 1.0 && o.pitch != 0.0 && o.traction[1] > 0.0,
+        "{o:?}"
+    );
+}
