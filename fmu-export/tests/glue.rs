@@ -5,12 +5,10 @@
 // Calling the C entry points with bad pointers needs `unsafe` (denied workspace-wide).
 #![allow(unsafe_code)]
 
-mod common;
-
 use std::ffi::c_int;
 use std::ptr::{null, null_mut};
 
-use common::{DISCARD, ERR, FATAL, Host, OK};
+use crate::common::{DISCARD, ERR, FATAL, Host, OK};
 use fmu_export::fmi2_sys::*;
 use fmu_export::{Declarations, FmuModel, InstanceContext, ModelError, ModelInfo, glue};
 use serde::{Deserialize, Serialize};
@@ -104,12 +102,12 @@ type H = Host<Probe>;
 
 #[test]
 fn instantiate_rejects_wrong_guid_type_and_null_name() {
-    let callbacks = common::callbacks();
+    let callbacks = crate::common::callbacks();
     let good = fmu_export::guid_of::<Probe>();
     let bad = "{00000000-0000-0000-0000-000000000000}";
     let cs = fmi2Type::fmi2CoSimulation as c_int;
     let inst = |name: &str, kind: c_int, guid: &str| {
-        let c = common::instantiate::<Probe>(name, kind, guid, &callbacks);
+        let c = crate::common::instantiate::<Probe>(name, kind, guid, &callbacks);
         // SAFETY: null or a fresh instance, freed once.
         unsafe { glue::free_instance::<Probe>(c) };
         c.is_null()
@@ -133,10 +131,10 @@ fn instantiate_rejects_wrong_guid_type_and_null_name() {
 /// (FMI 2.0 section 2.1.5: fmuType is fmi2ModelExchange or fmi2CoSimulation).
 #[test]
 fn instantiate_with_an_fmu_type_outside_the_enum_is_refused() {
-    let callbacks = common::callbacks();
+    let callbacks = crate::common::callbacks();
     let guid = fmu_export::guid_of::<Probe>();
     for kind in [7, -1, 2, c_int::MAX] {
-        let c = common::instantiate::<Probe>("x", kind, &guid, &callbacks);
+        let c = crate::common::instantiate::<Probe>("x", kind, &guid, &callbacks);
         assert!(c.is_null(), "fmuType {kind} must be refused");
     }
 }

@@ -4,9 +4,7 @@
 //! in Initialization Mode). A host that propagates outputs through a system before
 //! `fmi2ExitInitializationMode` (as our orchestrator does) otherwise reads stale values.
 
-mod common;
-
-use common::{DISCARD, ERR, Host, OK};
+use crate::common::{DISCARD, ERR, Host, OK};
 use fmu_export::{Declarations, FmuModel, InstanceContext, ModelError, ModelInfo};
 use serde::{Deserialize, Serialize};
 

@@ -201,16 +201,23 @@ fn kernels() -> Result<()> {
             .args(["test", "--quiet", "-p", krate, "--features", "interpreted"])
             .args([
                 "--test",
-                "kernel",
+                "integration",
                 "--",
-                "the_compiled_kernels_are_current_and_chosen",
+                "kernel::the_compiled_kernels_are_current_and_chosen",
             ])
             .env(fmu_export::energy::kernel::WRITE_KERNELS, "1"))?;
     }
     for krate in KERNEL_CRATES {
-        run(cargo()
-            .current_dir(&root)
-            .args(["test", "--quiet", "-p", krate, "--test", "kernel"]))?;
+        run(cargo().current_dir(&root).args([
+            "test",
+            "--quiet",
+            "-p",
+            krate,
+            "--test",
+            "integration",
+            "--",
+            "kernel::",
+        ]))?;
         println!(
             "{}",
             root.join("models")

@@ -25,7 +25,7 @@
 //! kernel is only not chosen: the unit runs interpreted, and the crate's `tests/kernel.rs`
 //! fails until it is renewed). After a change of [`Kernel`] itself the generated files
 //! do not compile, and neither does `xtask`, which links the models: then
-//! `PROPER_WRITE_KERNELS=1 cargo test -p <crate> --features interpreted --test kernel`
+//! `PROPER_WRITE_KERNELS=1 cargo test -p <crate> --features interpreted --test integration -- kernel::`
 //! writes them.
 
 mod generate;

@@ -3,8 +3,7 @@
 //! it, and it gives the interpreter's results bit for bit through a launch with shifts
 //! (modulated rows; in the reduced set, rigid links and massless nodes too).
 
-mod common;
-use common::*;
+use crate::common::*;
 use drivetrain::Fmu;
 use drivetrain::kernels;
 use drivetrain::params::RPM;

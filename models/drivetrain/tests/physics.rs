@@ -1,8 +1,7 @@
 //! Physics of the drivetrain checked by physics: torque-converter stall, steady-state
 //! efficiencies, energy balance, shift sequence, integrator convergence, state copies.
 
-mod common;
-use common::*;
+use crate::common::*;
 use drivetrain::Fmu;
 use drivetrain::elements::idx;
 use drivetrain::params::{Params, RPM};

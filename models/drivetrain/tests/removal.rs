@@ -2,8 +2,7 @@
 //! naming the element; the paper's reduced set is kinematic and matches the full model
 //! in steady state; ill-posed sets are rejected with what else must go or stay.
 
-mod common;
-use common::*;
+use crate::common::*;
 use drivetrain::elements::{ELEMENTS, N_ELEMENTS, PAPER_REDUCED_SET, idx};
 use drivetrain::params::RPM;
 use energy::Integrator;

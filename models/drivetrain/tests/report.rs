@@ -1,8 +1,7 @@
 //! Prints the numbers quoted in the README: stable steps, state counts, wall time of a
-//! 100 s WOT run (run with `cargo test --release -p drivetrain --test report -- --ignored --nocapture`).
+//! 100 s WOT run (run with `cargo test --release -p drivetrain --test integration -- report:: --ignored --nocapture`).
 
-mod common;
-use common::*;
+use crate::common::*;
 use drivetrain::elements::{ELEMENTS, PAPER_REDUCED_SET};
 use energy::Integrator;
 

@@ -3,11 +3,9 @@
 //! behaviour on the cycle against the plausibility bounds of issue 4. The full check with
 //! the real Drivetrain and VehiclePitch units is the system run (`proper run`).
 
-mod common;
-
 #[test]
 fn cycle_with_a_lumped_truck_meets_the_plausibility_bounds() {
-    let run = common::lumped_truck::run_cycle(false);
+    let run = crate::common::lumped_truck::run_cycle(false);
     println!("{run:.2?}");
     let mph = run.peak / 0.44704;
     assert!((55.0..70.0).contains(&mph), "peak {mph} mph");

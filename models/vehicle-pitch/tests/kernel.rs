@@ -4,11 +4,9 @@
 //! and braking to a hold (brake stiction's decisions included; in the reduced set,
 //! massless axles and normal loads as constraint forces too).
 
-mod support;
-
+use crate::support::*;
 use energy::kernel::KernelSlot;
 use energy::{Integrator, RemovalSet};
-use support::*;
 use vehicle_pitch::kernels;
 use vehicle_pitch::model::Inputs;
 use vehicle_pitch::params::Params;

@@ -3,10 +3,8 @@
 //! transfer, energy balance, convergence, every single-element removal, the paper's
 //! reduced set, and bit-identical continuation after a clone.
 
-mod support;
-
+use crate::support::*;
 use energy::{Integrator, RemovalSet};
-use support::*;
 use vehicle_pitch::elements::*;
 use vehicle_pitch::model::{Inputs, TH, Y, ZR};
 use vehicle_pitch::params::{Params, TYRES_FRONT, TYRES_REAR};

@@ -1,0 +1,6 @@
+//! The crate's integration tests, one module per file, built as one test binary
+//! (each binary would otherwise compile and link the optimised physics again).
+
+mod cycle_file;
+mod driver;
+mod fmu;

@@ -1,0 +1,9 @@
+//! The crate's integration tests, one module per file, built as one test binary
+//! (each binary would otherwise compile and link the optimised physics again).
+
+mod common;
+mod fmu_model;
+mod kernel;
+mod physics;
+mod removal;
+mod report;
