@@ -4,13 +4,10 @@
 //! Tests that need our FMUs look in `$PROPER_FMUS` (set by `cargo xtask test`) or in
 //! `target/fmus/`; without them they print why and return.
 
-#[macro_use]
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use common::{proper, read_csv, stderr};
+use crate::common::{proper, read_csv, stderr};
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }

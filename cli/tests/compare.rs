@@ -3,9 +3,6 @@
 //! and state counts of `proper reduce`'s report.json), the figures and results written,
 //! and bad input refused with its exit code before anything runs. Needs target/fmus.
 
-#[macro_use]
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

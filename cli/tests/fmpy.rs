@@ -6,9 +6,6 @@
 //! `PROPER_VENV` (its `bin/python` is used), and the FMUs (`PROPER_FMUS` or `target/fmus`).
 //! Without them the test prints why and returns.
 
-#[macro_use]
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

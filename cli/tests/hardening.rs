@@ -2,13 +2,10 @@
 //! needed): a full TMPDIR while extracting (exit 3, a message that says so), an FMU whose
 //! description is LZMA-compressed, and an infinite stop time.
 
-#[macro_use]
-mod common;
-
 use std::path::Path;
 use std::process::Command;
 
-use common::{proper, stderr};
+use crate::common::{proper, stderr};
 
 const SYSTEM: &str = r#"
 [experiment]

@@ -11,9 +11,6 @@
 //! own scratch folder; the examples of one text run in the order shown, so the plot
 //! examples find the results of the run example before them.
 
-#[macro_use]
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;

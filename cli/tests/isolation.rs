@@ -6,9 +6,6 @@
 //! TMPDIR. Not isolated: proper dies with the FMU (documented in docs/system-file.md).
 //! The truck runs isolated with the in-process results bit for bit.
 
-#[macro_use]
-mod common;
-
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -9,9 +9,6 @@
 //!
 //! Needs `PROPER_PYTHON` (or `PROPER_VENV`) with pythonfmu, and the FMUs; skipped otherwise.
 
-#[macro_use]
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

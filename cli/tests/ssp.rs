@@ -9,15 +9,12 @@
 //! needs `PROPER_PYTHON` (the pinned venv's python, set by `cargo xtask test`). Without
 //! them a test prints why and returns, or fails under `PROPER_STRICT`.
 
-#[macro_use]
-mod common;
-
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
 
-use common::{proper, stderr};
+use crate::common::{proper, stderr};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -278,7 +275,7 @@ impl Csv {
 }
 
 fn read_csv(path: &Path) -> Csv {
-    let (header, rows) = common::read_csv(path);
+    let (header, rows) = crate::common::read_csv(path);
     Csv { header, rows }
 }
 

@@ -3,12 +3,10 @@
 //! termination, Ctrl-C, a full disk, typed and variability-aware inputs, integer output,
 //! negative option values, refused runs leaving no folder, inspect and validate.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use common::{proper, stderr};
+use crate::common::{proper, stderr};
 
 /// A folder holding wide.fmu.
 fn with_wide() -> (tempfile::TempDir, PathBuf) {

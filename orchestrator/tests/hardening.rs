@@ -1,13 +1,11 @@
 //! Issue 13, the master's side: system files and tables a reliability probe found
 //! accepted, hanging or aborting. Each test is named after what it pins.
 
-mod common;
-
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use orchestrator::spec::Interpolation;
 use orchestrator::{RowSink, RunError, RunOptions, RunStatus, Table, TableUnit, VarType};
 

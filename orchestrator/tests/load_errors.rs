@@ -1,8 +1,6 @@
 //! Every load-time check, with the message it gives.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 const BASE: &str = r#"
 [experiment]

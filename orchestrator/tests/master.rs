@@ -1,8 +1,6 @@
 //! The master on in-memory units: bonds, energy, convergence, algorithms, init, failures.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use orchestrator::{RunError, RunOptions};
 
 fn last(r: &orchestrator::RunResult, name: &str) -> f64 {

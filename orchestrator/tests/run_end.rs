@@ -2,12 +2,10 @@
 //! (FMI 2.0 section 4.2.3, fmi2Terminated), an interrupted run, rows streamed to a sink,
 //! bond rows at the output interval, and what the master reads each step.
 
-mod common;
-
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-use common::*;
+use crate::common::*;
 use orchestrator::{RowSink, RunError, RunOptions, RunStatus, Table, VarType};
 
 const STOPPER: &str = r#"

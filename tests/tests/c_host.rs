@@ -4,8 +4,6 @@
 //! and stop-time violations; for each call the status must be the one the FMI 2.0 text
 //! asks for, and a refused call must have logged why through the host's variadic logger.
 
-mod common;
-
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -197,7 +195,7 @@ const ACCEPTED: &[&str] = &[
 #[test]
 fn every_fmu_refuses_a_hostile_host_with_the_right_status_and_a_message() {
     let mut failures = Vec::new();
-    for path in common::all_fmus() {
+    for path in crate::common::all_fmus() {
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         let report = run_host(&path);
         // Only a unit that substeps would spin on a huge step: one whose step is O(1)

@@ -21,7 +21,6 @@
 //! Before the shift-event fix in the drivetrain's shift logic the error stopped shrinking
 //! after the 1->2 shift (a shift started on the internal-step grid, an O(h) timing error);
 //! the 0-20 s window pins that.
-mod common;
 
 use std::path::Path;
 
@@ -34,7 +33,7 @@ const RK4: i64 = 1;
 /// The truck to `stop` with `unit` on `integrator` at `h`, the others RK4 2.5e-4 s.
 fn run(stop: f64, unit: &str, integrator: i64, h: f64) -> RunResult {
     for u in ["Engine", "Drivetrain", "VehiclePitch", "Driver"] {
-        common::fmu(u);
+        crate::common::fmu(u);
     }
     let mut set = Vec::new();
     for u in UNITS {

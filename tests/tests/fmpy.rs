@@ -2,18 +2,16 @@
 //! tests/python/requirements.txt) validates every FMU we package and simulates each to
 //! the same numbers as our importer.
 
-mod common;
-
 use fmu_import::Fmu;
 
 #[test]
 fn fmpy_validate_finds_no_problems_in_any_packaged_fmu() {
-    let paths: Vec<String> = common::all_fmus()
+    let paths: Vec<String> = crate::common::all_fmus()
         .iter()
         .map(|p| p.display().to_string())
         .collect();
     let args: Vec<&str> = paths.iter().map(String::as_str).collect();
-    let report = common::run_python("fmpy_validate.py", &args);
+    let report = crate::common::run_python("fmpy_validate.py", &args);
     for path in &paths {
         let line = report
             .lines()
@@ -25,9 +23,9 @@ fn fmpy_validate_finds_no_problems_in_any_packaged_fmu() {
 
 /// Runs the same FMU under fmpy and our importer; returns the max abs difference.
 fn fmpy_vs_ours(name: &str, starts: &[(&str, f64)], vars: &[&str], stop: f64, step: f64) -> f64 {
-    let path = common::fmu(name);
+    let path = crate::common::fmu(name);
     let starts_arg: Vec<String> = starts.iter().map(|(k, v)| format!("{k}={v:e}")).collect();
-    let csv = common::run_python(
+    let csv = crate::common::run_python(
         "fmpy_simulate.py",
         &[
             &path.display().to_string(),
@@ -42,7 +40,7 @@ fn fmpy_vs_ours(name: &str, starts: &[(&str, f64)], vars: &[&str], stop: f64, st
         .skip(1)
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
-    let ours = common::simulate(&Fmu::open(&path).unwrap(), starts, vars, stop, step);
+    let ours = crate::common::simulate(&Fmu::open(&path).unwrap(), starts, vars, stop, step);
     assert_eq!(
         theirs.len(),
         ours.len(),
@@ -79,13 +77,13 @@ fn fmpy_and_our_importer_agree_on_rotor() {
 
 #[test]
 fn every_packaged_fmu_runs_standalone_in_fmpy() {
-    let paths: Vec<String> = common::all_fmus()
+    let paths: Vec<String> = crate::common::all_fmus()
         .iter()
         .map(|p| p.display().to_string())
         .collect();
     let mut args = vec!["1.0"];
     args.extend(paths.iter().map(String::as_str));
-    let report = common::run_python("fmpy_run_all.py", &args);
+    let report = crate::common::run_python("fmpy_run_all.py", &args);
     for path in &paths {
         let line = report
             .lines()
@@ -100,7 +98,7 @@ fn every_packaged_fmu_runs_standalone_in_fmpy() {
 #[test]
 fn fmpy_and_our_importer_agree_on_every_packaged_fmu() {
     use model_description::{Causality, VariableKind};
-    for path in common::all_fmus() {
+    for path in crate::common::all_fmus() {
         let fmu = Fmu::open(&path).unwrap();
         let md = fmu.description();
         let name = md.model_name.clone();

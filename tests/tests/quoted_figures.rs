@@ -9,8 +9,6 @@
 //!   command (`cargo xtask ...` or `proper ...`) in its paragraph or table, or the
 //!   paragraph just before or after.
 
-mod golden;
-
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -59,7 +57,7 @@ fn assert_quotes(file: &str, text: &str, figures: &[String]) {
 
 #[test]
 fn the_readmes_quote_the_golden_headline_numbers() {
-    let g = golden::read("class6-truck.json");
+    let g = crate::golden::read("class6-truck.json");
     let (full, red) = (&g.full, &g.reduction);
     let states = |s: &std::collections::BTreeMap<String, i64>| s.values().sum::<i64>();
     assert_quotes(
@@ -85,7 +83,7 @@ fn the_readmes_quote_the_golden_headline_numbers() {
     let mut figures = vec![
         format!(
             "{:.2} m/s = **{:.1} mph** at t = {:.1} s",
-            full.peak_speed_mph * golden::MPH,
+            full.peak_speed_mph * crate::golden::MPH,
             full.peak_speed_mph,
             full.peak_time_s
         ),
@@ -96,7 +94,7 @@ fn the_readmes_quote_the_golden_headline_numbers() {
         ),
         format!(
             "{:.3} m/s ({:.2} mph)",
-            full.final_speed_mph * golden::MPH,
+            full.final_speed_mph * crate::golden::MPH,
             full.final_speed_mph
         ),
     ];

@@ -1,14 +1,12 @@
 //! The reducer end to end on systems with known answers.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
 use reducer::ranking::Threshold;
 use reducer::{Ranking, ReduceOptions, RunSettings, Scenario, Window};
 
 fn system(name: &str) -> PathBuf {
-    common::fmu("TwoMass"); // the system files point at target/fmus
+    crate::common::fmu("TwoMass"); // the system files point at target/fmus
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("systems")
         .join(name)
@@ -126,10 +124,16 @@ fn the_crossing_element_is_kept() {
 fn damper_removal_alone_matches_the_undamped_answer() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("TwoMass.fmu");
-    reducer::regenerate_fmu(&common::fmu("TwoMass"), &["TwoMass\\C".into()], None, &out).unwrap();
+    reducer::regenerate_fmu(
+        &crate::common::fmu("TwoMass"),
+        &["TwoMass\\C".into()],
+        None,
+        &out,
+    )
+    .unwrap();
     let fmu = fmu_import::Fmu::open(&out).unwrap();
     let (m1, m2, k, f) = (1.0, 3.0, 1.0e3, 10.0);
-    let rows = common::simulate(
+    let rows = crate::common::simulate(
         &fmu,
         &[("k", k), ("m1", m1), ("m2", m2), ("force", f)],
         &["x1", "x2"],
@@ -304,7 +308,7 @@ fn states_declared_in_model_structure_derivatives_are_counted() {
     use reducer::evaluation::StateSource;
     // FMI 2.0 §2.2.8: ModelStructure/Derivatives lists the continuous-state derivatives
     // (optional for Co-Simulation). Dahlquist declares neither that nor `n_states`.
-    let fmu = fmu_import::Fmu::open(&common::fmu("Dahlquist")).unwrap();
+    let fmu = fmu_import::Fmu::open(&crate::common::fmu("Dahlquist")).unwrap();
     let mut md = fmu.description().clone();
     assert_eq!(StateSource::of(&md), None);
     let der = md.variable_index("der(x)").unwrap();

@@ -1,8 +1,6 @@
 //! Regenerated (reduced) FMUs: what they declare, that they run the reformulated
 //! equations, that fmpy accepts them, and how bad removal requests fail.
 
-mod common;
-
 use fmu_import::Fmu;
 use reducer::RegenerateError;
 
@@ -11,7 +9,7 @@ fn rotor_without_friction_is_slimmer_valid_and_frictionless() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("Rotor.fmu");
     let regen = reducer::regenerate_fmu(
-        &common::fmu("Rotor"),
+        &crate::common::fmu("Rotor"),
         &["Rotor\\B".into()],
         Some(0.05),
         &out,
@@ -29,7 +27,10 @@ fn rotor_without_friction_is_slimmer_valid_and_frictionless() {
     assert!(md.validate().is_empty(), "{:?}", md.validate());
     assert_ne!(
         md.guid,
-        Fmu::open(&common::fmu("Rotor")).unwrap().description().guid
+        Fmu::open(&crate::common::fmu("Rotor"))
+            .unwrap()
+            .description()
+            .guid
     );
     assert!(
         md.model_name.contains("reduced")
@@ -44,12 +45,12 @@ fn rotor_without_friction_is_slimmer_valid_and_frictionless() {
     assert_eq!(energy.removed.as_deref(), Some("Rotor\\B"));
     assert_eq!(energy.ports.len(), 1, "the port the system needs stays");
     // Frictionless: w = tau t / J exactly.
-    let rows = common::simulate(&fmu, &[("torque", 1.0)], &["speed"], 2.0, 0.05);
+    let rows = crate::common::simulate(&fmu, &[("torque", 1.0)], &["speed"], 2.0, 0.05);
     let last = rows.last().unwrap();
     assert!((last[1] - 1.0 * 2.0 / 0.5).abs() < 1e-12, "{last:?}");
 
     // fmpy agrees it is a valid FMU.
-    let report = common::run_python("fmpy_validate.py", &[&out.display().to_string()]);
+    let report = crate::common::run_python("fmpy_validate.py", &[&out.display().to_string()]);
     assert!(report.lines().next().unwrap().ends_with(": 0"), "{report}");
 }
 
@@ -58,11 +59,17 @@ fn reducing_a_reduced_fmu_accumulates_the_removals() {
     let dir = tempfile::tempdir().unwrap();
     let once = dir.path().join("once.fmu");
     let twice = dir.path().join("twice.fmu");
-    reducer::regenerate_fmu(&common::fmu("Rotor"), &["Rotor\\J".into()], None, &once).unwrap();
+    reducer::regenerate_fmu(
+        &crate::common::fmu("Rotor"),
+        &["Rotor\\J".into()],
+        None,
+        &once,
+    )
+    .unwrap();
     let regen = reducer::regenerate_fmu(&once, &[], None, &twice).unwrap();
     assert_eq!(regen.removed, ["Rotor\\J"]);
     let fmu = Fmu::open(&twice).unwrap();
-    let rows = common::simulate(&fmu, &[("torque", 2.0)], &["speed"], 0.1, 0.01);
+    let rows = crate::common::simulate(&fmu, &[("torque", 2.0)], &["speed"], 0.1, 0.01);
     assert_eq!(rows[1][1], 20.0, "massless rotor: w = tau / b");
 }
 
@@ -71,7 +78,7 @@ fn ill_posed_removal_is_refused_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("Rotor.fmu");
     let err = reducer::regenerate_fmu(
-        &common::fmu("Rotor"),
+        &crate::common::fmu("Rotor"),
         &["Rotor\\J".into(), "Rotor\\B".into()],
         None,
         &out,
@@ -90,7 +97,7 @@ fn ill_posed_removal_is_refused_and_writes_nothing() {
 fn unknown_element_names_suggest_the_nearest() {
     let dir = tempfile::tempdir().unwrap();
     let err = reducer::regenerate_fmu(
-        &common::fmu("Rotor"),
+        &crate::common::fmu("Rotor"),
         &["Rotor\\b".into()],
         None,
         &dir.path().join("x.fmu"),
@@ -108,7 +115,7 @@ fn unknown_element_names_suggest_the_nearest() {
 fn a_unit_without_annotation_cannot_be_regenerated() {
     let dir = tempfile::tempdir().unwrap();
     let err = reducer::regenerate_fmu(
-        &common::fmu("Dahlquist"),
+        &crate::common::fmu("Dahlquist"),
         &[],
         None,
         &dir.path().join("x.fmu"),

@@ -2,15 +2,13 @@
 //! boundary seen from a real host (dlopen, variadic logger): error messages, state
 //! serialization, several instances, deterministic packaging.
 
-mod common;
-
 use fmu_import::{Fmu, ImportError};
 use model_description::ModelDescription;
 
 #[test]
 fn dahlquist_through_the_importer_matches_the_exact_solution() {
-    let fmu = Fmu::open(&common::fmu("Dahlquist")).unwrap();
-    let rows = common::simulate(&fmu, &[("k", 0.7), ("x0", 2.0)], &["x"], 5.0, 0.1);
+    let fmu = Fmu::open(&crate::common::fmu("Dahlquist")).unwrap();
+    let rows = crate::common::simulate(&fmu, &[("k", 0.7), ("x0", 2.0)], &["x"], 5.0, 0.1);
     let worst = rows
         .iter()
         .map(|r| (r[1] - 2.0 * (-0.7 * r[0]).exp()).abs())
@@ -20,8 +18,8 @@ fn dahlquist_through_the_importer_matches_the_exact_solution() {
 
 #[test]
 fn rotor_energy_balance_through_the_importer() {
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
-    let rows = common::simulate(
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
+    let rows = crate::common::simulate(
         &fmu,
         &[("torque", 3.0)],
         &[
@@ -49,7 +47,7 @@ fn rotor_energy_balance_through_the_importer() {
 
 #[test]
 fn our_packed_descriptions_parse_back_and_have_no_problems() {
-    for path in common::all_fmus() {
+    for path in crate::common::all_fmus() {
         let fmu = Fmu::open(&path).unwrap();
         let problems = fmu.description().validate();
         assert!(problems.is_empty(), "{}: {problems:?}", path.display());
@@ -67,7 +65,7 @@ fn our_packed_descriptions_parse_back_and_have_no_problems() {
 
 #[test]
 fn illegal_calls_are_reported_with_the_fmus_message() {
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
     let mut inst = fmu.instantiate("early", false).unwrap();
     let err = inst.do_step(0.0, 0.01, true).unwrap_err();
     let text = err.to_string();
@@ -80,19 +78,19 @@ fn illegal_calls_are_reported_with_the_fmus_message() {
 
 #[test]
 fn unknown_value_reference_and_wrong_time_are_errors_with_numbers() {
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
-    let mut inst = common::start(&fmu, "vr", &[]);
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
+    let mut inst = crate::common::start(&fmu, "vr", &[]);
     let mut out = [0.0];
     let err = inst.get_real(&[999], &mut out).unwrap_err().to_string();
     assert!(err.contains("unknown value reference 999"), "{err}");
-    let mut inst = common::start(&fmu, "time", &[]);
+    let mut inst = crate::common::start(&fmu, "time", &[]);
     let err = inst.do_step(0.5, 0.01, true).unwrap_err().to_string();
     assert!(err.contains("expected currentCommunicationPoint = 0.00000000000000000e0 but was 5.00000000000000000e-1"), "{err}");
 }
 
 #[test]
 fn ill_posed_removal_is_rejected_at_initialization_with_element_names() {
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
     let mut inst = fmu.instantiate("bad", false).unwrap();
     let vrs = fmu.resolve(&["J.removed", "B.removed"]).unwrap();
     inst.set_boolean(&vrs, &[true, true]).unwrap();
@@ -109,10 +107,10 @@ fn ill_posed_removal_is_rejected_at_initialization_with_element_names() {
 
 #[test]
 fn serialize_deserialize_continue_is_bit_identical() {
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
     let torque = fmu.value_reference("torque").unwrap();
     let speed = fmu.value_reference("speed").unwrap();
-    let mut a = common::start(&fmu, "a", &[("torque", 1.0)]);
+    let mut a = crate::common::start(&fmu, "a", &[("torque", 1.0)]);
     let h = 0.01;
     for k in 0..50 {
         a.do_step(k as f64 * h, h, false).unwrap();
@@ -120,7 +118,7 @@ fn serialize_deserialize_continue_is_bit_identical() {
     let state = a.get_state().unwrap();
     let bytes = a.serialize_state(&state).unwrap();
     // A second instance, restored from the bytes, continues exactly like the first.
-    let mut b = common::start(&fmu, "b", &[]);
+    let mut b = crate::common::start(&fmu, "b", &[]);
     let restored = b.deserialize_state(&bytes).unwrap();
     b.set_state(&restored).unwrap();
     for k in 50..200 {
@@ -137,7 +135,7 @@ fn serialize_deserialize_continue_is_bit_identical() {
     assert_eq!(wa[0].to_bits(), wb[0].to_bits());
     // Rewinding the first instance to the saved state reproduces the same future.
     a.set_state(&state).unwrap();
-    let mut replay = common::start(&fmu, "replay", &[]);
+    let mut replay = crate::common::start(&fmu, "replay", &[]);
     let s2 = replay.deserialize_state(&bytes).unwrap();
     replay.set_state(&s2).unwrap();
     for k in 50..60 {
@@ -151,10 +149,10 @@ fn serialize_deserialize_continue_is_bit_identical() {
 
 #[test]
 fn several_instances_in_one_process_are_independent() {
-    let fmu = Fmu::open(&common::fmu("Dahlquist")).unwrap();
+    let fmu = Fmu::open(&crate::common::fmu("Dahlquist")).unwrap();
     let x = fmu.value_reference("x").unwrap();
-    let mut fast = common::start(&fmu, "fast", &[("k", 3.0)]);
-    let mut slow = common::start(&fmu, "slow", &[("k", 0.5)]);
+    let mut fast = crate::common::start(&fmu, "fast", &[("k", 3.0)]);
+    let mut slow = crate::common::start(&fmu, "slow", &[("k", 0.5)]);
     for n in 0..10 {
         fast.do_step(n as f64 * 0.1, 0.1, true).unwrap();
         slow.do_step(n as f64 * 0.1, 0.1, true).unwrap();
@@ -168,7 +166,7 @@ fn several_instances_in_one_process_are_independent() {
 
 #[test]
 fn packaging_is_deterministic() {
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let (one, two) = (dir.path().join("one.fmu"), dir.path().join("two.fmu"));
     fmu_export::package::package::<rotor::Fmu>(fmu.library_path(), &one).unwrap();
@@ -177,13 +175,13 @@ fn packaging_is_deterministic() {
     // And it is the same FMU as the one `cargo xtask fmus` wrote.
     assert_eq!(
         std::fs::read(&one).unwrap(),
-        std::fs::read(common::fmu("Rotor")).unwrap()
+        std::fs::read(crate::common::fmu("Rotor")).unwrap()
     );
 }
 
 #[test]
 fn only_fmi2_symbols_are_exported() {
-    for path in common::all_fmus() {
+    for path in crate::common::all_fmus() {
         let fmu = Fmu::open(&path).unwrap();
         let out = std::process::Command::new("nm")
             .args(["-D", "--defined-only"])
@@ -209,7 +207,7 @@ fn only_fmi2_symbols_are_exported() {
 #[test]
 fn resources_uri_reaches_the_model_and_baked_parameters_apply() {
     // A copy of the Rotor FMU with a baked-parameter file: J.removed = true (massless).
-    let fmu = Fmu::open(&common::fmu("Rotor")).unwrap();
+    let fmu = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("RotorMassless.fmu");
     let mut contents =
@@ -224,7 +222,7 @@ fn resources_uri_reaches_the_model_and_baked_parameters_apply() {
     );
     contents.write(&copy).unwrap();
     let massless = Fmu::open(&copy).unwrap();
-    let rows = common::simulate(&massless, &[("torque", 2.0)], &["speed"], 0.1, 0.01);
+    let rows = crate::common::simulate(&massless, &[("torque", 2.0)], &["speed"], 0.1, 0.01);
     assert_eq!(rows[1][1], 20.0, "w = tau / b once J is removed");
 
     // A malformed baked file is refused at instantiation with file and line.
@@ -248,7 +246,7 @@ fn resources_uri_reaches_the_model_and_baked_parameters_apply() {
 #[test]
 fn every_fmu_continues_bit_identically_from_a_serialized_state() {
     use model_description::{Causality, VariableKind};
-    for path in common::all_fmus() {
+    for path in crate::common::all_fmus() {
         let fmu = Fmu::open(&path).unwrap();
         let md = fmu.description();
         let h = md
@@ -264,7 +262,7 @@ fn every_fmu_continues_bit_identically_from_a_serialized_state() {
             .filter(|v| matches!(v.causality, Some(Causality::Output | Causality::Local)))
             .map(|v| v.value_reference)
             .collect();
-        let mut a = common::start(&fmu, "a", &[]);
+        let mut a = crate::common::start(&fmu, "a", &[]);
         for k in 0..100 {
             a.do_step(k as f64 * h, h, false).unwrap();
         }
@@ -272,7 +270,7 @@ fn every_fmu_continues_bit_identically_from_a_serialized_state() {
             let s = a.get_state().unwrap();
             a.serialize_state(&s).unwrap()
         };
-        let mut b = common::start(&fmu, "b", &[]);
+        let mut b = crate::common::start(&fmu, "b", &[]);
         let s = b.deserialize_state(&bytes).unwrap();
         b.set_state(&s).unwrap();
         for k in 100..300 {

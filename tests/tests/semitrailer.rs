@@ -4,8 +4,6 @@
 //! activity ranking of the 169 elements, and the paper's three reductions through the
 //! reducer (regenerated FMUs, fewer elements and states, close to the full model).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -26,7 +24,7 @@ fn full_run() -> &'static RunResult {
     static FULL: OnceLock<RunResult> = OnceLock::new();
     FULL.get_or_init(|| {
         for unit in ["Vehicle", "LaneChangeDriver"] {
-            common::fmu(unit);
+            crate::common::fmu(unit);
         }
         System::load(&system_path())
             .unwrap()

@@ -6,8 +6,6 @@
 //! the pinned venv). The CLI side (export-ssp, run, reduce --ssp, fmpy's SSP runner,
 //! third-party packages, bad input) is in cli/tests/ssp.rs.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
 use orchestrator::spec::{SystemSpec, TableSpec};
@@ -19,7 +17,7 @@ fn root() -> PathBuf {
 
 /// TableSource FMUs from the packaged one, as `proper export-ssp` makes them.
 fn table_fmus(table: &TableSpec, csv: &Path) -> Result<Vec<u8>, String> {
-    let binary = table_source::template_binary(&common::fmu("TableSource"))?;
+    let binary = table_source::template_binary(&crate::common::fmu("TableSource"))?;
     table_source::fmu_bytes(&table.name, &binary, csv, table.interpolation)
 }
 
@@ -101,7 +99,7 @@ fn run(path: &Path) -> orchestrator::RunResult {
 #[test]
 fn exported_systems_run_bit_for_bit_as_their_system_files() {
     for name in ["Engine", "Drivetrain", "VehiclePitch", "Driver", "Rotor"] {
-        common::fmu(name);
+        crate::common::fmu(name);
     }
     let dir = tempfile::tempdir().unwrap();
     for (system, stem) in [
@@ -165,7 +163,7 @@ fn written_ssd_and_ssv_files_validate_against_the_ssp_1_0_schemas() {
         "all-keys",
     );
     let (truck, all) = (truck.display().to_string(), all.display().to_string());
-    let report = common::run_python("ssp_validate.py", &[&truck, &all]);
+    let report = crate::common::run_python("ssp_validate.py", &[&truck, &all]);
     for entry in [
         format!("{truck}: SystemStructure.ssd: valid"),
         format!("{all}: SystemStructure.ssd: valid"),

@@ -86,7 +86,7 @@ fn unit_times(
 }
 
 /// Runs the comparison and prints the table.
-pub fn bench_layer(root: &Path, target: &Path, proper: &Path, today: &Path) -> Result<()> {
+pub fn bench_layer(root: &Path, target: &Path, proper: &Path) -> Result<()> {
     let old = hand_written_fmus(root, target)?;
     let system = root.join("systems/class6-truck/system.toml");
     let overrides: Vec<String> = ["Drivetrain", "VehiclePitch"]
@@ -115,7 +115,6 @@ pub fn bench_layer(root: &Path, target: &Path, proper: &Path, today: &Path) -> R
             }
         }
     }
-    let _ = today;
     println!(
         "per-step cost of the unit's doStep on the truck's 100 s cycle (1 ms steps), fastest of {rounds}, side by side:"
     );

@@ -160,8 +160,15 @@ fn venv(root: &Path) -> Result<PathBuf> {
 fn test(extra: &[String]) -> Result<()> {
     let root = workspace_root();
     let started = std::time::Instant::now();
+    // pip mostly waits on the network: let it run beside the release build.
+    let venv_job = std::thread::spawn({
+        let root = root.clone();
+        move || venv(&root)
+    });
     fmus()?;
-    let python = venv(&root)?;
+    let python = venv_job
+        .join()
+        .map_err(|_| anyhow::anyhow!("creating the test venv panicked"))??;
     let fmu_dir = target_dir(&root).join("fmus");
     run(cargo()
         .current_dir(&root)
@@ -245,9 +252,9 @@ fn golden() -> Result<()> {
                 "-p",
                 "proper-tests",
                 "--test",
-                "truck",
+                "integration",
                 "--",
-                "golden_headline_numbers_hold",
+                "truck::golden_headline_numbers_hold",
             ])
             .env("PROPER_FMUS", &fmu_dir)
             .env("PROPER_STRICT", "1");
@@ -454,7 +461,7 @@ fn main() -> Result<()> {
             fmus()?;
             let proper = proper_binary(&root)?;
             let target = target_dir(&root);
-            bench_layer::bench_layer(&root, &target, &proper, &target.join("fmus"))
+            bench_layer::bench_layer(&root, &target, &proper)
         }
         Some("golden") => golden(),
         Some("kernels") => kernels(),

@@ -1,0 +1,15 @@
+//! The crate's integration tests, one module per file, built as one test binary
+//! (each binary would otherwise compile and link the workspace again).
+
+#[macro_use]
+mod common;
+mod cli;
+mod compare;
+mod fmpy;
+mod hardening;
+mod help_examples;
+mod isolation;
+mod pythonfmu;
+mod reduce;
+mod ssp;
+mod third_party;
