@@ -3,7 +3,8 @@
 //! FMUs from the last commit before the port (a detached worktree under
 //! `target/bench-hand-written`, built once), then runs the truck alternately with those
 //! and with today's FMUs (`--fmu` overrides, `--profile` for exact per-unit times) and
-//! prints each unit's time in doStep per step, fastest of five, side by side.
+//! prints each unit's time in doStep per step side by side: the fastest of seven rounds
+//! and the median of the rounds' ratios (each round runs both, one after the other).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -100,29 +101,48 @@ pub fn bench_layer(root: &Path, target: &Path, proper: &Path) -> Result<()> {
         .collect();
     let scratch = target.join("bench-layer-runs");
     let steps = 100_000.0; // the 100 s cycle at 1 ms
-    let mut best: [[f64; 2]; 2] = [[f64::INFINITY; 2]; 2];
-    let rounds = 5;
+    let units = ["Drivetrain", "VehiclePitch"];
+    let rounds = 7;
+    // times[unit][round] = (hand-written, layer) seconds in doStep, run one after the
+    // other so that a round's ratio compares runs a few seconds apart.
+    let mut times = vec![Vec::with_capacity(rounds); units.len()];
     for _ in 0..rounds {
+        let mut pair = [[0.0; 2]; 2];
         for (k, extra) in [&overrides[..], &[][..]].into_iter().enumerate() {
-            let times = unit_times(proper, &system, extra, &scratch.join(k.to_string()))?;
-            for (j, unit) in ["Drivetrain", "VehiclePitch"].iter().enumerate() {
-                let t = times
+            let measured = unit_times(proper, &system, extra, &scratch.join(k.to_string()))?;
+            for (j, unit) in units.iter().enumerate() {
+                pair[j][k] = measured
                     .iter()
                     .find(|(n, _)| n == unit)
                     .map(|(_, t)| *t)
                     .context("unit missing from summary.json")?;
-                best[j][k] = best[j][k].min(t);
             }
+        }
+        for (j, p) in pair.iter().enumerate() {
+            times[j].push((p[0], p[1]));
         }
     }
     println!(
-        "per-step cost of the unit's doStep on the truck's 100 s cycle (1 ms steps), fastest of {rounds}, side by side:"
+        "per-step cost of the unit's doStep on the truck's 100 s cycle (1 ms steps), {rounds} rounds of hand-written then layer:"
     );
-    println!("| unit | hand-written | on the energy layer | layer / hand-written |");
-    println!("|---|---|---|---|");
-    for (j, unit) in ["Drivetrain", "VehiclePitch"].iter().enumerate() {
-        let (h, l) = (best[j][0] / steps * 1e6, best[j][1] / steps * 1e6);
-        println!("| {unit} | {h:.2} us | {l:.2} us | {:.2} |", l / h);
+    println!(
+        "| unit | hand-written (fastest) | on the energy layer (fastest) | ratio of the fastest | median ratio of a round (range) |"
+    );
+    println!("|---|---|---|---|---|");
+    for (j, unit) in units.iter().enumerate() {
+        let fastest = |f: fn(&(f64, f64)) -> f64| {
+            times[j].iter().map(f).fold(f64::INFINITY, f64::min) / steps * 1e6
+        };
+        let (h, l) = (fastest(|p| p.0), fastest(|p| p.1));
+        let mut ratios: Vec<f64> = times[j].iter().map(|p| p.1 / p.0).collect();
+        ratios.sort_by(f64::total_cmp);
+        println!(
+            "| {unit} | {h:.2} us | {l:.2} us | {:.2} | {:.2} ({:.2}-{:.2}) |",
+            l / h,
+            ratios[rounds / 2],
+            ratios[0],
+            ratios[rounds - 1]
+        );
     }
     Ok(())
 }
