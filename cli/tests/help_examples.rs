@@ -7,8 +7,8 @@
 //! included), with the `proper` under test first on PATH, in a scratch folder that stands
 //! for the repo root: `systems/`, `tests/` and `target/` are links into the checkout, so
 //! what an example writes (`runs/...`, `out.csv`) lands in the scratch folder and nothing
-//! in the checkout changes. One test per help text (they run in parallel), each in its
-//! own scratch folder; the examples of one text run in the order shown, so the plot
+//! in the checkout changes. One test per help text (they run in parallel; the reduce text's slow, independent
+//! examples are split over three), each in its own scratch folder; the examples of one text run in the order shown, so the plot
 //! examples find the results of the run example before them.
 
 use std::path::{Path, PathBuf};
@@ -83,6 +83,12 @@ fn examples_are_read_from_the_help_texts() {
 /// Runs the examples of `proper <sub> --help` (after `before`, commands whose results
 /// they read) from a scratch repo root; fails with every example that did not exit 0.
 fn examples_run(sub: &[&str], before: &[&str]) {
+    examples_run_part(sub, before, 0, 1);
+}
+
+/// Like [`examples_run`] for the examples whose index is `part` modulo `parts` (slow
+/// examples split over tests, so that they run beside each other).
+fn examples_run_part(sub: &[&str], before: &[&str], part: usize, parts: usize) {
     let proper = PathBuf::from(env!("CARGO_BIN_EXE_proper"));
     let root = root();
     // The examples name target/fmus/: the FMUs `cargo xtask fmus` writes there (or into
@@ -123,8 +129,16 @@ fn examples_run(sub: &[&str], before: &[&str]) {
         )),
     )
     .unwrap();
-    let shown = examples(&help_text(&proper, sub));
-    assert!(!shown.is_empty(), "proper {sub:?} --help shows no example");
+    let shown: Vec<String> = examples(&help_text(&proper, sub))
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % parts == part)
+        .map(|(_, c)| c)
+        .collect();
+    assert!(
+        !shown.is_empty(),
+        "proper {sub:?} --help shows no example (part {part} of {parts})"
+    );
     let mut failures = Vec::new();
     for (k, command) in before
         .iter()
@@ -238,9 +252,21 @@ fn the_activity_help_examples_run() {
     examples_run(&["activity"], &[]);
 }
 
+// Each reduce example reduces the truck (some 20 s) and none reads another's results:
+// split over three tests that run side by side.
 #[test]
-fn the_reduce_help_examples_run() {
-    examples_run(&["reduce"], &[]);
+fn the_reduce_help_examples_run_part_1_of_3() {
+    examples_run_part(&["reduce"], &[], 0, 3);
+}
+
+#[test]
+fn the_reduce_help_examples_run_part_2_of_3() {
+    examples_run_part(&["reduce"], &[], 1, 3);
+}
+
+#[test]
+fn the_reduce_help_examples_run_part_3_of_3() {
+    examples_run_part(&["reduce"], &[], 2, 3);
 }
 
 #[test]
