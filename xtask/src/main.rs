@@ -170,26 +170,59 @@ fn test(extra: &[String]) -> Result<()> {
         .join()
         .map_err(|_| anyhow::anyhow!("creating the test venv panicked"))??;
     let fmu_dir = target_dir(&root).join("fmus");
-    run(cargo()
-        .current_dir(&root)
-        .args(["test", "--workspace", "--quiet"])
-        .args(extra)
-        .env("PROPER_FMUS", &fmu_dir)
-        .env("PROPER_PYTHON", &python)
-        .env("PROPER_STRICT", "1"))?;
-    run(cargo().current_dir(&root).args(["fmt", "--all", "--check"]))?;
-    run(cargo().current_dir(&root).args([
-        "clippy",
-        "--workspace",
-        "--all-targets",
-        "--quiet",
-        "--",
-        "-D",
-        "warnings",
-    ]))?;
+    // Phase times go into the summary line, so a slow CI run says where it spent them.
+    let mut phases = vec![("FMUs and venv", started.elapsed())];
+    let mut phase = |name: &'static str, cmd: &mut Command| -> Result<()> {
+        let t = std::time::Instant::now();
+        run(cmd)?;
+        phases.push((name, t.elapsed()));
+        Ok(())
+    };
+    // `--no-run` before the user's arguments (which may end in `-- <test args>`).
+    let cargo_test = |build_only: bool| {
+        let mut cmd = cargo();
+        cmd.current_dir(&root)
+            .args(["test", "--workspace", "--quiet"])
+            .args(build_only.then_some("--no-run"))
+            .args(extra)
+            .env("PROPER_FMUS", &fmu_dir)
+            .env("PROPER_PYTHON", &python)
+            .env("PROPER_STRICT", "1");
+        cmd
+    };
+    phase("test build", &mut cargo_test(true))?;
+    phase("tests", &mut cargo_test(false))?;
+    phase(
+        "fmt and clippy",
+        cargo().current_dir(&root).args(["fmt", "--all", "--check"]),
+    )?;
+    phase(
+        "fmt and clippy",
+        cargo().current_dir(&root).args([
+            "clippy",
+            "--workspace",
+            "--all-targets",
+            "--quiet",
+            "--",
+            "-D",
+            "warnings",
+        ]),
+    )?;
+    let mut summary: Vec<(&str, f64)> = Vec::new();
+    for (name, d) in phases {
+        match summary.last_mut() {
+            Some((n, s)) if *n == name => *s += d.as_secs_f64(),
+            _ => summary.push((name, d.as_secs_f64())),
+        }
+    }
+    let summary: Vec<String> = summary
+        .iter()
+        .map(|(n, s)| format!("{n} {s:.0} s"))
+        .collect();
     println!(
-        "cargo xtask test: all checks passed in {:.0} s",
-        started.elapsed().as_secs_f64()
+        "cargo xtask test: all checks passed in {:.0} s ({})",
+        started.elapsed().as_secs_f64(),
+        summary.join(", ")
     );
     Ok(())
 }
