@@ -11,6 +11,7 @@
 mod bench_layer;
 mod bench_master;
 mod semitrailer;
+mod unification;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
