@@ -7,9 +7,10 @@
 //! included), with the `proper` under test first on PATH, in a scratch folder that stands
 //! for the repo root: `systems/`, `tests/` and `target/` are links into the checkout, so
 //! what an example writes (`runs/...`, `out.csv`) lands in the scratch folder and nothing
-//! in the checkout changes. One test per help text (they run in parallel; the reduce text's slow, independent
-//! examples are split over three), each in its own scratch folder; the examples of one text run in the order shown, so the plot
-//! examples find the results of the run example before them.
+//! in the checkout changes. One test per help text (they run in parallel; the reduce
+//! text's slow, independent examples are split over three), each in its own scratch
+//! folder; the examples of one text run in the order shown, so the plot examples find
+//! the results of the run example before them.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

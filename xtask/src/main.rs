@@ -173,9 +173,12 @@ fn test(extra: &[String]) -> Result<()> {
     let fmu_dir = target_dir(&root).join("fmus");
     // Phase times go into the summary line, so a slow CI run says where it spent them.
     let mut phases = vec![("FMUs and venv", started.elapsed())];
-    let mut phase = |name: &'static str, cmd: &mut Command| -> Result<()> {
+    // Each phase runs its commands in order and records their total time.
+    let mut phase = |name: &'static str, cmds: &mut [Command]| -> Result<()> {
         let t = std::time::Instant::now();
-        run(cmd)?;
+        for cmd in cmds {
+            run(cmd)?;
+        }
         phases.push((name, t.elapsed()));
         Ok(())
     };
@@ -191,34 +194,31 @@ fn test(extra: &[String]) -> Result<()> {
             .env("PROPER_STRICT", "1");
         cmd
     };
-    phase("test build", &mut cargo_test(true))?;
-    phase("tests", &mut cargo_test(false))?;
+    let in_root = |args: &[&str]| {
+        let mut cmd = cargo();
+        cmd.current_dir(&root).args(args);
+        cmd
+    };
+    phase("test build", &mut [cargo_test(true)])?;
+    phase("tests", &mut [cargo_test(false)])?;
     phase(
         "fmt and clippy",
-        cargo().current_dir(&root).args(["fmt", "--all", "--check"]),
+        &mut [
+            in_root(&["fmt", "--all", "--check"]),
+            in_root(&[
+                "clippy",
+                "--workspace",
+                "--all-targets",
+                "--quiet",
+                "--",
+                "-D",
+                "warnings",
+            ]),
+        ],
     )?;
-    phase(
-        "fmt and clippy",
-        cargo().current_dir(&root).args([
-            "clippy",
-            "--workspace",
-            "--all-targets",
-            "--quiet",
-            "--",
-            "-D",
-            "warnings",
-        ]),
-    )?;
-    let mut summary: Vec<(&str, f64)> = Vec::new();
-    for (name, d) in phases {
-        match summary.last_mut() {
-            Some((n, s)) if *n == name => *s += d.as_secs_f64(),
-            _ => summary.push((name, d.as_secs_f64())),
-        }
-    }
-    let summary: Vec<String> = summary
+    let summary: Vec<String> = phases
         .iter()
-        .map(|(n, s)| format!("{n} {s:.0} s"))
+        .map(|(name, d)| format!("{name} {:.0} s", d.as_secs_f64()))
         .collect();
     println!(
         "cargo xtask test: all checks passed in {:.0} s ({})",
