@@ -208,6 +208,10 @@ pub struct Efforts<'a> {
     pub(crate) input_read: Cell<bool>,
     /// Factor on each row's effort (a resistance's dissipation scale; 1 otherwise).
     pub(crate) row_scale: &'a [f64],
+    /// Every factor in `row_scale` is 1.
+    pub(crate) unscaled: bool,
+    /// The first row of each kept element's law ([`crate::layout::Layout::law_row0`]).
+    pub(crate) law_row0: &'a [usize],
 }
 
 impl Efforts<'_> {
@@ -248,20 +252,33 @@ impl Efforts<'_> {
     /// carries (the layer iterates until those agree).
     #[inline(always)]
     pub fn effort(&mut self, element: usize, port: usize) -> f64 {
-        if let Some(q) = self.elem_constraint[element] {
-            self.constraint_read = true;
-            return if port == 0 { -self.lambda[q] } else { 0.0 };
+        // Only removed elements carry constraint forces; a kept one's row is in range.
+        match self.efforts.get(self.law_row0[element] + port) {
+            Some(&effort) => effort,
+            None => {
+                let effort = self.removed_effort(element, port);
+                self.constraint_read |= self.elem_constraint[element].is_some();
+                effort
+            }
         }
-        self.efforts[self.elem_row0[element] + port]
     }
     /// Like [`Efforts::effort`] without marking the constraint force as read (for
     /// `EnergyModel::own_derivatives`, after the forces settled).
     #[inline(always)]
     pub fn peek_effort(&self, element: usize, port: usize) -> f64 {
-        if let Some(q) = self.elem_constraint[element] {
-            return if port == 0 { -self.lambda[q] } else { 0.0 };
+        match self.efforts.get(self.law_row0[element] + port) {
+            Some(&effort) => effort,
+            None => self.removed_effort(element, port),
         }
-        self.efforts[self.elem_row0[element] + port]
+    }
+    /// Effort of a removed element's row: the constraint force it carries, or its row's.
+    #[cold]
+    fn removed_effort(&self, element: usize, port: usize) -> f64 {
+        match self.elem_constraint[element] {
+            Some(q) if port == 0 => -self.lambda[q],
+            Some(_) => 0.0,
+            None => self.efforts[self.elem_row0[element] + port],
+        }
     }
 
     /// Sets the effort of `element`'s row `port` (ignored for a removed element), times
@@ -269,9 +286,14 @@ impl Efforts<'_> {
     /// loss onto it).
     #[inline(always)]
     pub fn set(&mut self, element: usize, port: usize, effort: f64) {
-        if !self.removed.contains(element) {
-            let r = self.elem_row0[element] + port;
-            self.efforts[r] = effort * self.row_scale[r];
+        // A removed element's row is out of range: the bounds check is the removed test.
+        let r = self.law_row0[element] + port;
+        if let Some(slot) = self.efforts.get_mut(r) {
+            *slot = if self.unscaled {
+                effort
+            } else {
+                effort * self.row_scale[r]
+            };
         }
     }
     /// Adds a generalized source force on a coordinate (gravity, an indicated torque).

@@ -97,6 +97,9 @@ pub struct Simulation {
     /// The model's signal inputs at the last evaluation that ended a step (`None`: it
     /// cannot say, or no step ended yet).
     signals: Option<(usize, [f64; MAX_SIGNALS])>,
+    /// How many internal steps the last communication step held.
+    #[serde(skip)]
+    substeps: SubstepCache,
     /// The port inputs before a communication step's.
     inputs_before: Vec<f64>,
     // Stage buffers.
@@ -115,6 +118,39 @@ pub struct Simulation {
     storage_elements: Vec<usize>,
     /// Removed elements (their meters record 0).
     removed_elements: Vec<usize>,
+}
+
+/// The last communication step, the internal step and how many internal steps the one
+/// holds of the other: a cache (the host steps with one size, so the division and the
+/// check run once), not state. Two caches compare equal whatever they hold, and a
+/// deserialized one starts empty; zeros match no valid step.
+#[derive(Debug, Clone, Copy, Default)]
+struct SubstepCache {
+    communication_step: f64,
+    internal_step: f64,
+    n: usize,
+}
+
+impl PartialEq for SubstepCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl SubstepCache {
+    /// [`crate::substeps`] of the two steps, computed once per pair.
+    #[inline]
+    fn get(&mut self, communication_step: f64, internal_step: f64) -> Result<usize, String> {
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        if !(same(communication_step, self.communication_step)
+            && same(internal_step, self.internal_step))
+        {
+            self.n = crate::substeps(communication_step, internal_step)?;
+            self.communication_step = communication_step;
+            self.internal_step = internal_step;
+        }
+        Ok(self.n)
+    }
 }
 
 const RK4_WEIGHTS: [f64; 4] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
@@ -175,6 +211,7 @@ impl Simulation {
             },
             current: false,
             laws_current: false,
+            substeps: SubstepCache::default(),
             signals: None,
             inputs_before: vec![0.0; n_ports],
             x0: vec![0.0; n_states],
@@ -234,6 +271,7 @@ impl Simulation {
             ("state", self.x.len(), l.n_states()),
             ("meters", self.meters.len(), ne),
             ("stored energies", self.stored.len(), ne),
+            ("stored energies before", self.stored_before.len(), ne),
             ("velocities", self.eval.v.len(), l.n),
             ("flows", self.eval.flows.len(), rows),
             ("efforts", self.eval.efforts.len(), rows),
@@ -244,6 +282,7 @@ impl Simulation {
             ),
             ("port inputs", self.eval.inputs.len(), l.port_row.len()),
             ("row scales", self.eval.row_scale.len(), rows),
+            ("element law rows", l.law_row0.len(), ne),
             ("derivatives", self.eval.dx.len(), l.n_states()),
             ("coefficients", l.coefs.len(), l.cols.len()),
             (
@@ -315,6 +354,7 @@ impl Simulation {
                 self.eval.row_scale[r] = f;
             }
         }
+        self.eval.unscaled = self.eval.row_scale.iter().all(|&f| f == 1.0);
         self.refresh(model).map_err(|e| e.to_string())?;
         for (m, (p, kind)) in self
             .meters
@@ -361,7 +401,8 @@ impl Simulation {
         self.balance.stored = total;
     }
 
-    /// Evaluates the stage at `(t, xs)` into `k[stage]` and adds its weighted powers.
+    /// Evaluates the stage at `t` and the stage state (`x`, which holds the step's start,
+    /// for stage 0; `xs` for the others) into `eval.dx` and adds its weighted powers.
     fn stage<M: EnergyModel + ?Sized>(
         &mut self,
         model: &M,
@@ -382,13 +423,14 @@ impl Simulation {
                 },
             );
         } else if !(stage == 0 && self.current) {
+            let state = if stage == 0 { &self.x } else { &self.xs };
             self.eval
-                .kinematics(&mut self.layout, model, t, &self.xs[nd..])?;
+                .kinematics(&mut self.layout, model, t, &state[nd..])?;
             self.eval.evaluate(
                 &self.layout,
                 model,
                 t,
-                &self.xs,
+                state,
                 Want {
                     powers: true,
                     storage: false,
@@ -396,7 +438,6 @@ impl Simulation {
                 },
             )?;
         }
-        self.k[stage].copy_from_slice(&self.eval.dx);
         self.stage_sums(weight, source);
         Ok(())
     }
@@ -452,8 +493,8 @@ impl Simulation {
         if self.integrator == Integrator::Implicit {
             return self.step_implicit(model, h_comm);
         }
-        let n = crate::substeps(h_comm, self.internal_step)?;
         let h = self.internal_step;
+        let n = self.substeps.get(h_comm, h)?;
         for _ in 0..n {
             let t = self.time;
             let own_at = self.layout.massive.len() + self.layout.compliance_states.len();
@@ -477,10 +518,9 @@ impl Simulation {
                 // evaluation and that one.
                 _ if ns == 0 => self.stage_sums(0.5, &mut source),
                 Integrator::Euler => {
-                    self.xs.copy_from_slice(&self.x0);
                     self.stage(model, t, 0, 1.0, &mut source)
                         .map_err(|e| fail(e, t))?;
-                    for ((x, x0), k) in self.x.iter_mut().zip(&self.x0).zip(&self.k[0]) {
+                    for ((x, x0), k) in self.x.iter_mut().zip(&self.x0).zip(&self.eval.dx) {
                         *x = x0 + h * k;
                     }
                 }
@@ -494,12 +534,11 @@ impl Simulation {
                             {
                                 *xs = x0 + ch * k;
                             }
-                        } else {
-                            self.xs.copy_from_slice(&self.x0);
                         }
                         let ts = t + c[s] * h;
                         self.stage(model, ts, s, RK4_WEIGHTS[s], &mut source)
                             .map_err(|e| fail(e, ts))?;
+                        self.k[s].copy_from_slice(&self.eval.dx);
                     }
                     let [k0, k1, k2, k3] = &self.k;
                     let h6 = h / 6.0;
@@ -577,7 +616,9 @@ impl Simulation {
         trapezoid: bool,
     ) -> Result<(), String> {
         let stored_before: f64 = self.balance.stored;
-        self.stored_before.copy_from_slice(&self.stored);
+        // The refresh rewrites every kept inertia's and compliance's entry, and the
+        // others are 0 in both buffers.
+        std::mem::swap(&mut self.stored_before, &mut self.stored);
         self.time = t + h;
         self.refresh_after_step(model)
             .map_err(|e| format!("at t = {} s: {e}", t + h))?;
@@ -655,15 +696,15 @@ impl Simulation {
     /// Effort of `element`'s row `port` at the current state (the constraint force it
     /// carries when it is a removed compliance).
     pub fn effort(&self, element: usize, port: usize) -> f64 {
-        match self.layout.elem_constraint[element] {
-            Some(q) if self.layout.removed.contains(element) => {
-                if port == 0 {
-                    -self.eval.lambda[q]
-                } else {
-                    0.0
-                }
-            }
-            _ => self.eval.efforts[self.layout.elem_row0[element] + port],
+        let l = &self.layout;
+        // A kept element's law row is in range (see `Layout::law_row0`).
+        if let Some(&effort) = self.eval.efforts.get(l.law_row0[element] + port) {
+            return effort;
+        }
+        match l.elem_constraint[element] {
+            Some(q) if port == 0 => -self.eval.lambda[q],
+            Some(_) => 0.0,
+            None => self.eval.efforts[l.elem_row0[element] + port],
         }
     }
 

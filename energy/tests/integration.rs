@@ -5,3 +5,4 @@ mod analytic;
 mod dissipation;
 mod effort_inputs;
 mod implicit;
+mod stepping;

@@ -82,6 +82,11 @@ pub struct Layout {
     pub elem_row0: Vec<usize>,
     /// Number of rows of each element.
     pub elem_rows: Vec<usize>,
+    /// The first row of each element's law, for the model's `Efforts` accessors: its
+    /// first row if kept, [`REMOVED_ROW`] (past every row) if removed. So one bounds
+    /// check tells a kept element from a removed one, whose law is ignored and whose
+    /// effort is the constraint force it carries.
+    pub law_row0: Vec<usize>,
     /// First realization row of each element (its count in `realization_rows`).
     pub realization_row0: Vec<usize>,
     /// Number of realization rows of each element.
@@ -145,6 +150,10 @@ pub struct Layout {
 }
 
 const RANK_TOL: f64 = 1e-10;
+
+/// [`Layout::law_row0`] of a removed element: out of range for any row plus its port, and
+/// far from overflowing.
+pub const REMOVED_ROW: usize = usize::MAX / 2;
 
 impl Layout {
     /// Derives the layout of `removed` for `structure` (with the modulated rows already
@@ -277,6 +286,15 @@ impl Layout {
             cols,
             coefs,
             row_modulated,
+            law_row0: (0..ne)
+                .map(|i| {
+                    if removed.contains(i) {
+                        REMOVED_ROW
+                    } else {
+                        elem_row0[i]
+                    }
+                })
+                .collect(),
             elem_row0,
             elem_rows,
             realization_row0,

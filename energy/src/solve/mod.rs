@@ -100,8 +100,12 @@ pub struct Evaluator {
     /// Source power not balanced by preloads (W).
     pub source_power: f64,
     /// Factor on the effort of every row (1; a resistance's dissipation scale, set by
-    /// [`crate::Simulation::set_dissipation_scales`]).
+    /// [`crate::Simulation::set_dissipation_scales`]). Public for the compiled kernels,
+    /// which read it; written only by `set_dissipation_scales`, which keeps `unscaled`
+    /// true while every factor is 1.
     pub row_scale: Vec<f64>,
+    /// Every row scale is 1: the model's efforts are stored as they are.
+    pub(crate) unscaled: bool,
     /// Reduced accelerations `ẇ` by independent position (massless: 0).
     pub rhs: Vec<f64>,
     /// `M v̇ + inertial − Q` (the constraint forces' right-hand side; scratch).
@@ -163,6 +167,7 @@ impl Evaluator {
             port_power: vec![0.0; layout.port_row.len()],
             source_power: 0.0,
             row_scale: vec![1.0; rows],
+            unscaled: true,
             rhs: vec![0.0; layout.independent.len()],
             resid: vec![0.0; n],
             gathered: vec![0.0; layout.massive.len()],
@@ -486,6 +491,8 @@ impl Evaluator {
             inputs: &self.inputs,
             input_read: std::cell::Cell::new(false),
             row_scale: &self.row_scale,
+            unscaled: self.unscaled,
+            law_row0: &layout.law_row0,
         }
     }
 

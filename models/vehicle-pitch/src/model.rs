@@ -21,6 +21,8 @@ use energy::structure::ElementKind;
 use energy::{
     Efforts, Element, EnergyModel, PortCausality, Realization, RemovalSet, Row, StepView, Structure,
 };
+use std::cell::Cell;
+
 use serde::{Deserialize, Serialize};
 
 use crate::elements::*;
@@ -178,6 +180,42 @@ pub struct VehiclePitch {
     /// The tyres' last Magic Formula evaluations (a cache; not saved).
     #[serde(skip)]
     pub tyres: tyre::Memo,
+    /// The last grade's sine and cosine (a cache; not saved).
+    #[serde(skip)]
+    pub grade: GradeMemo,
+}
+
+/// The sine and cosine of the last road grade the laws saw: the grade is an input that
+/// rarely changes, and its `sin_cos` was a tenth of a step's libm time. Compares equal
+/// whatever it holds (a cache, not state).
+#[derive(Debug, Clone)]
+pub struct GradeMemo(Cell<(u64, f64, f64)>);
+
+impl Default for GradeMemo {
+    fn default() -> Self {
+        // Grade 0: sin 0, cos 1 (what `sin_cos` gives).
+        GradeMemo(Cell::new((0.0f64.to_bits(), 0.0, 1.0)))
+    }
+}
+
+impl PartialEq for GradeMemo {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl GradeMemo {
+    /// `slope.sin_cos()`, computed once per grade.
+    #[inline]
+    fn sin_cos(&self, slope: f64) -> (f64, f64) {
+        let (bits, sin, cos) = self.0.get();
+        if bits == slope.to_bits() {
+            return (sin, cos);
+        }
+        let (sin, cos) = slope.sin_cos();
+        self.0.set((slope.to_bits(), sin, cos));
+        (sin, cos)
+    }
 }
 
 /// The stiction state of one axle's brake, decided between internal steps.
@@ -204,6 +242,7 @@ impl Default for VehiclePitch {
             brake_state: [None, None],
             stick: [Stick::default(); 2],
             tyres: tyre::Memo::default(),
+            grade: GradeMemo::default(),
         }
     }
 }
@@ -227,7 +266,7 @@ impl VehiclePitch {
 
     /// The generalized gravity force on the coordinates.
     fn gravity(&self, slope: f64, e: &mut Efforts<'_>) {
-        let (sa, ca) = slope.sin_cos();
+        let (sa, ca) = self.grade.sin_cos(slope);
         let g = self.par.g;
         e.force(Y, -self.par.m_body * g * ca);
         e.force(V, -self.par.m_body * g * sa);

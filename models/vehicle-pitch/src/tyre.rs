@@ -10,7 +10,7 @@ use crate::params::Pacejka;
 /// other, is not saved, and gives exactly what a new evaluation would (one parameter
 /// set per unit: cleared when the parameters are prepared).
 #[derive(Debug, Clone, Default)]
-pub struct Memo(Cell<[(u64, u64, f64, f64); 2]>);
+pub struct Memo([Cell<(u64, u64, f64, f64)>; 2]);
 
 impl PartialEq for Memo {
     fn eq(&self, _: &Self) -> bool {
@@ -22,21 +22,24 @@ impl Memo {
     /// [`force_and_stiffness`] of tyre `i` (0 front, 1 rear).
     #[inline]
     pub fn force_and_stiffness(&self, i: usize, p: &Pacejka, kappa: f64, fz: f64) -> (f64, f64) {
-        let mut last = self.0.get();
+        // One cell per tyre: a lookup copies one entry, not both.
+        let last = &self.0[i];
         let key = (kappa.to_bits(), fz.to_bits());
-        if (last[i].0, last[i].1) == key {
-            return (last[i].2, last[i].3);
+        let (k0, k1, f, k) = last.get();
+        if (k0, k1) == key {
+            return (f, k);
         }
         let (f, k) = force_and_stiffness(p, kappa, fz);
-        last[i] = (key.0, key.1, f, k);
-        self.0.set(last);
+        last.set((key.0, key.1, f, k));
         (f, k)
     }
 
     /// Forgets every evaluation (the parameters changed).
     pub fn clear(&self) {
         // (0, 0) is κ = 0 at no load, whose answer (0, 0) is the stored one.
-        self.0.set([(0, 0, 0.0, 0.0); 2]);
+        for last in &self.0 {
+            last.set((0, 0, 0.0, 0.0));
+        }
     }
 }
 
