@@ -371,7 +371,9 @@ fn check_internal_step(internal_step: f64) -> Result<(), String> {
 /// step that is not an integer multiple of the internal one (to 1e-9 relative).
 pub fn substeps(communication_step: f64, internal_step: f64) -> Result<usize, String> {
     let ratio = communication_step / internal_step;
-    let n = ratio.round();
+    // Rounded by a saturating conversion (NaN gives 0), not a libm call: under step size
+    // control this runs every communication step.
+    let n = (ratio + 0.5) as usize as f64;
     if n < 1.0 || (ratio - n).abs() > 1e-9 * n {
         return Err(format!(
             "communication step {communication_step:e} s is not an integer multiple of the internal step {internal_step:e} s (ratio {ratio})"
@@ -430,11 +432,14 @@ mod tests {
     #[test]
     fn substeps_rejects_non_multiples() {
         assert_eq!(substeps(1e-2, 1e-3).unwrap(), 10);
-        assert!(
-            substeps(1.5e-3, 1e-3)
-                .unwrap_err()
-                .contains("not an integer multiple")
-        );
+        assert_eq!(substeps(1e-3, 1e-3).unwrap(), 1);
+        // Within 1e-9 of a multiple (a step size accumulated in floating point).
+        assert_eq!(substeps(0.1 + 0.2, 0.1).unwrap(), 3);
+        // Not a multiple, too short, negative, not finite, or more steps than fit.
+        for bad in [1.5e-3, 0.4e-3, 0.0, -2e-3, f64::NAN, f64::INFINITY, 1e300] {
+            let err = substeps(bad, 1e-3).unwrap_err();
+            assert!(err.contains("not an integer multiple"), "{bad}: {err}");
+        }
     }
 
     #[test]
