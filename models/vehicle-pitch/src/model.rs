@@ -17,12 +17,12 @@
 // Loops over the two axles index several per-axle arrays at once.
 #![allow(clippy::needless_range_loop)]
 
+use std::cell::Cell;
+
 use energy::structure::ElementKind;
 use energy::{
     Efforts, Element, EnergyModel, PortCausality, Realization, RemovalSet, Row, StepView, Structure,
 };
-use std::cell::Cell;
-
 use serde::{Deserialize, Serialize};
 
 use crate::elements::*;
@@ -186,7 +186,7 @@ pub struct VehiclePitch {
 }
 
 /// The sine and cosine of the last road grade the laws saw: the grade is an input that
-/// rarely changes, and its `sin_cos` was a tenth of a step's libm time. Compares equal
+/// rarely changes, and its `sin_cos` was about a sixth of a step's libm time. Compares equal
 /// whatever it holds (a cache, not state).
 #[derive(Debug, Clone)]
 pub struct GradeMemo(Cell<(u64, f64, f64)>);

@@ -148,6 +148,42 @@ fn coast_down_deceleration_is_aero_plus_rolling_over_effective_mass() {
     );
 }
 
+/// The grade is cached between evaluations (its sine and cosine): each change, up, down
+/// and back to flat within one run, acts at once with the gravity and rolling load of
+/// the new grade.
+#[test]
+fn a_changing_grade_acts_at_once_on_a_coasting_truck() {
+    let p = Params::default();
+    let mut s = sim(RemovalSet::NONE, Integrator::Rk4, H, 25.0);
+    let m_eff = p.total_mass() + (p.j_wheel_front + p.j_wheel_rear) / (p.r_wheel * p.r_wheel);
+    let mut t = 0.0;
+    for slope in [0.0, 0.03, -0.03, 0.0] {
+        let grade = Inputs {
+            slope,
+            ..Inputs::default()
+        };
+        // Two seconds settle the pitch and the tyre forces after the change.
+        run(&mut s, 2.0, H, |_| grade).unwrap();
+        t += 2.0;
+        let v = s.out.p[V];
+        let mg = p.total_mass() * p.g;
+        let aero = 0.5 * p.rho_air * p.cda * v * v;
+        let rolling = p.crr * mg * slope.cos();
+        let omega = [s.out.p[WF], s.out.p[WR]];
+        let bearing = (TYRES_FRONT
+            * (p.t_bearing * (omega[0] / p.omega_eps).tanh() + p.c_bearing * omega[0])
+            + TYRES_REAR
+                * (p.t_bearing * (omega[1] / p.omega_eps).tanh() + p.c_bearing * omega[1]))
+            / p.r_wheel;
+        let expected = -(aero + rolling + bearing + mg * slope.sin()) / m_eff;
+        assert!(
+            (s.out.acceleration - expected).abs() < 0.01 * expected.abs().max(0.3),
+            "t = {t} s, grade {slope}: a = {} m/s2, expected {expected}",
+            s.out.acceleration
+        );
+    }
+}
+
 #[test]
 fn constant_drive_torque_acceleration_slip_and_load_transfer() {
     let p = Params::default();
