@@ -265,6 +265,29 @@ impl Simulation {
         Ok(())
     }
 
+    /// The Jacobian's columns by forward differences at `(t, x0)`, about a derivative
+    /// there evaluated as tightly as the perturbed ones (it replaces `f0`).
+    fn difference_quotients<M: EnergyModel + ?Sized>(
+        &mut self,
+        model: &M,
+        t: f64,
+        n: usize,
+    ) -> Result<(), EvalError> {
+        self.xs.copy_from_slice(&self.x0);
+        self.derivative(model, t, NO_POWERS)?;
+        self.implicit.f0.copy_from_slice(&self.eval.dx);
+        for col in 0..n {
+            self.xs.copy_from_slice(&self.x0);
+            let d = 1e-7 * (1.0 + self.x0[col].abs());
+            self.xs[col] += d;
+            self.derivative(model, t, NO_POWERS)?;
+            for row in 0..n {
+                self.implicit.jac[row * n + col] = (self.eval.dx[row] - self.implicit.f0[row]) / d;
+            }
+        }
+        Ok(())
+    }
+
     /// Evaluates the state derivative at `(t, xs)` into `eval.dx`.
     fn derivative<M: EnergyModel + ?Sized>(
         &mut self,
@@ -354,15 +377,10 @@ impl Simulation {
     /// derivative there.
     fn jacobian<M: EnergyModel + ?Sized>(&mut self, model: &M, t: f64) -> Result<(), EvalError> {
         let n = self.x.len();
-        for col in 0..n {
-            self.xs.copy_from_slice(&self.x0);
-            let d = 1e-7 * (1.0 + self.x0[col].abs());
-            self.xs[col] += d;
-            self.derivative(model, t, NO_POWERS)?;
-            for row in 0..n {
-                self.implicit.jac[row * n + col] = (self.eval.dx[row] - self.implicit.f0[row]) / d;
-            }
-        }
+        self.eval.probing = true;
+        let probed = self.difference_quotients(model, t, n);
+        self.eval.probing = false;
+        probed?;
         self.implicit.jac_valid = true;
         self.implicit.jac_age = 0;
         self.implicit.lu_h = 0.0;

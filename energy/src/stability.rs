@@ -117,6 +117,7 @@ impl Simulation {
             return Ok(Vec::new());
         }
         let mut probe = self.clone();
+        probe.eval.probing = true;
         let x0: Vec<f64> = x.map_or_else(|| self.x.clone(), <[f64]>::to_vec);
         let t = self.time;
         let want = Want {

@@ -124,6 +124,11 @@ pub struct Evaluator {
     /// halve the residual. Part of the serialized state (like `jac`), so a restored
     /// state repeats the same iterations, bit for bit.
     pub(crate) massless_lu: bool,
+    /// Evaluations for a finite-difference Jacobian: the constraint forces settle to the
+    /// tight tolerance (a difference quotient over a 1e-7 perturbation needs them far
+    /// closer than a trajectory does). Set only for the probes, never saved.
+    #[serde(skip)]
+    pub(crate) probing: bool,
     step: Vec<f64>,
     lu_tmp: Vec<f64>,
     wa_start: Vec<f64>,
@@ -176,6 +181,7 @@ impl Evaluator {
             jac: vec![0.0; na * na],
             piv: vec![0; na],
             massless_lu: false,
+            probing: false,
             step: vec![0.0; na],
             lu_tmp: vec![0.0; na],
             wa_start: vec![0.0; na],
@@ -607,7 +613,11 @@ impl Evaluator {
     /// Whether the constraint forces' last `change` is below their settling tolerance.
     fn lambda_settled(&self, change: f64) -> bool {
         let scale = self.lambda.iter().fold(1.0f64, |s, l| s.max(l.abs()));
-        change <= 1e-10 * scale
+        // 1e-8 of the largest constraint force along a trajectory (a milli-newton on a
+        // truck's axle load; at 1e-10 the truck's reduced VehiclePitch evaluated its laws
+        // a fifth more often), 1e-10 for a Jacobian's difference quotients.
+        let tolerance = if self.probing { 1e-10 } else { 1e-8 };
+        change <= tolerance * scale
     }
 
     /// Clears the model's rows and the source forces before the model's laws.
