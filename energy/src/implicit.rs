@@ -265,29 +265,6 @@ impl Simulation {
         Ok(())
     }
 
-    /// The Jacobian's columns by forward differences at `(t, x0)`, about a derivative
-    /// there evaluated as tightly as the perturbed ones (it replaces `f0`).
-    fn difference_quotients<M: EnergyModel + ?Sized>(
-        &mut self,
-        model: &M,
-        t: f64,
-        n: usize,
-    ) -> Result<(), EvalError> {
-        self.xs.copy_from_slice(&self.x0);
-        self.derivative(model, t, NO_POWERS)?;
-        self.implicit.f0.copy_from_slice(&self.eval.dx);
-        for col in 0..n {
-            self.xs.copy_from_slice(&self.x0);
-            let d = 1e-7 * (1.0 + self.x0[col].abs());
-            self.xs[col] += d;
-            self.derivative(model, t, NO_POWERS)?;
-            for row in 0..n {
-                self.implicit.jac[row * n + col] = (self.eval.dx[row] - self.implicit.f0[row]) / d;
-            }
-        }
-        Ok(())
-    }
-
     /// Evaluates the state derivative at `(t, xs)` into `eval.dx`.
     fn derivative<M: EnergyModel + ?Sized>(
         &mut self,
@@ -385,6 +362,29 @@ impl Simulation {
         self.implicit.jac_age = 0;
         self.implicit.lu_h = 0.0;
         self.implicit.jacobians += 1;
+        Ok(())
+    }
+
+    /// The Jacobian's columns by forward differences at `(t, x0)`, about a derivative
+    /// there evaluated as tightly as the perturbed ones (it replaces `f0`).
+    fn difference_quotients<M: EnergyModel + ?Sized>(
+        &mut self,
+        model: &M,
+        t: f64,
+        n: usize,
+    ) -> Result<(), EvalError> {
+        self.xs.copy_from_slice(&self.x0);
+        self.derivative(model, t, NO_POWERS)?;
+        self.implicit.f0.copy_from_slice(&self.eval.dx);
+        for col in 0..n {
+            self.xs.copy_from_slice(&self.x0);
+            let d = 1e-7 * (1.0 + self.x0[col].abs());
+            self.xs[col] += d;
+            self.derivative(model, t, NO_POWERS)?;
+            for row in 0..n {
+                self.implicit.jac[row * n + col] = (self.eval.dx[row] - self.implicit.f0[row]) / d;
+            }
+        }
         Ok(())
     }
 
