@@ -256,8 +256,8 @@ impl Efforts<'_> {
         match self.efforts.get(self.law_row0[element] + port) {
             Some(&effort) => effort,
             None => {
-                let effort = self.removed_effort(element, port);
-                self.constraint_read |= self.elem_constraint[element].is_some();
+                let (effort, carried) = self.removed_effort(element, port);
+                self.constraint_read |= carried;
                 effort
             }
         }
@@ -268,19 +268,14 @@ impl Efforts<'_> {
     pub fn peek_effort(&self, element: usize, port: usize) -> f64 {
         match self.efforts.get(self.law_row0[element] + port) {
             Some(&effort) => effort,
-            None => self.removed_effort(element, port),
+            None => self.removed_effort(element, port).0,
         }
     }
-    /// Effort of a removed element's row: the constraint force it carries, or its row's.
-    /// Inlined: reduced sets read their rigid elements' forces in every evaluation (as
-    /// a call it cost them 1-2 % per step, inlined it costs the full sets about 1 %).
+    /// [`crate::layout::removed_effort`] in this evaluation.
     #[inline]
-    fn removed_effort(&self, element: usize, port: usize) -> f64 {
-        match self.elem_constraint[element] {
-            Some(q) if port == 0 => -self.lambda[q],
-            Some(_) => 0.0,
-            None => self.efforts[self.elem_row0[element] + port],
-        }
+    fn removed_effort(&self, element: usize, port: usize) -> (f64, bool) {
+        let (constraint, row0) = (self.elem_constraint, self.elem_row0);
+        crate::layout::removed_effort(constraint, row0, self.efforts, self.lambda, element, port)
     }
 
     /// Sets the effort of `element`'s row `port` (ignored for a removed element), times

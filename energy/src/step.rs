@@ -701,11 +701,16 @@ impl Simulation {
         if let Some(&effort) = self.eval.efforts.get(l.law_row0[element] + port) {
             return effort;
         }
-        match l.elem_constraint[element] {
-            Some(q) if port == 0 => -self.eval.lambda[q],
-            Some(_) => 0.0,
-            None => self.eval.efforts[l.elem_row0[element] + port],
-        }
+        let (efforts, lambda) = (&self.eval.efforts, &self.eval.lambda);
+        crate::layout::removed_effort(
+            &l.elem_constraint,
+            &l.elem_row0,
+            efforts,
+            lambda,
+            element,
+            port,
+        )
+        .0
     }
 
     /// Flow of port `p` at the current state (its imposed value for a flow port).
