@@ -1,5 +1,5 @@
 //! `proper export-ssp`: a system file written as an SSP 1.0 package (library:
-//! `orchestrator::ssp::export`), its tables as TableSource FMUs made from the packaged
+//! `ssp::export`), its tables as TableSource FMUs made from the packaged
 //! `TableSource.fmu` (`models/table-source`). Also the SSP side of `proper run`,
 //! `activity` and `reduce`: an `.ssp` given as the system is imported first.
 
@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use orchestrator::spec::{SystemSpec, TableSpec};
-use orchestrator::ssp::{self, Imported, SspError};
 use orchestrator::{FmuLoader, System};
+use ssp::{Imported, SspError};
 
 use crate::common::{Failure, bad, load_failure};
 use crate::output;

@@ -85,7 +85,6 @@ pub mod names;
 pub mod output_dir;
 mod results;
 pub mod spec;
-pub mod ssp;
 mod system;
 mod table;
 #[cfg(feature = "test-units")]

@@ -1,5 +1,5 @@
 //! Systems as SSP 1.0 (issue 12), through the library: a system file exported with
-//! `orchestrator::ssp::export` and imported with `orchestrator::ssp::import` is the same
+//! `ssp::export` and imported with `ssp::import` is the same
 //! system (every key of the system file survives; the truck runs bit for bit as its
 //! system file does), the package is deterministic, and its `SystemStructure.ssd` and
 //! `.ssv` files validate against the SSP 1.0 schemas (fmpy's copies, checked with lxml in
@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 
 use orchestrator::spec::{SystemSpec, TableSpec};
-use orchestrator::{RunOptions, System, ssp};
+use orchestrator::{RunOptions, System};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")

@@ -15,8 +15,8 @@ use std::rc::Rc;
 
 use model_description::xml::{self, Attrs, Element, Writer};
 
-use super::SspError;
-use super::annotation::{self, BondMember, ProperExperiment, ProperSystem};
+use crate::SspError;
+use crate::annotation::{self, BondMember, ProperExperiment, ProperSystem};
 
 /// `ssd:` namespace.
 pub const SSD_NS: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";

@@ -15,14 +15,14 @@ use std::path::{Component as PathPart, Path, PathBuf};
 use model_description::{Causality, ModelDescription, ScalarVariable, VariableKind};
 use tempfile::TempDir;
 
-use super::annotation::{Carries, ProperSystem};
-use super::export::{Part, bond_wires, kind_of};
-use super::ssd::{
+use crate::annotation::{Carries, ProperSystem};
+use crate::export::{Part, bond_wires, kind_of};
+use crate::ssd::{
     self, Binding, Component, Connection, ConnectorType, Doc, Kind, ParameterValue, Ssd,
     UnitDefinition,
 };
-use super::{SSD_FILE, SspError};
-use crate::spec::{
+use crate::{SSD_FILE, SspError};
+use orchestrator::spec::{
     ConnectionSpec, ExperimentSpec, OneOrMany, SystemSpec, TableSpec, TomlValue, UnitSpec,
 };
 
@@ -113,7 +113,7 @@ pub fn import(source: &Path, into: Option<&Path>) -> Result<Imported, SspError> 
             "the FMUs are those of the SSP folder, the tables in tables/"
         }
     );
-    crate::output_dir::write_bytes(&work.join(SYSTEM_FILE), (header + &toml).as_bytes())
+    orchestrator::output_dir::write_bytes(&work.join(SYSTEM_FILE), (header + &toml).as_bytes())
         .map_err(|e| SspError::Write(e.to_string()))?;
     match into {
         None => Ok(Imported {
@@ -451,7 +451,7 @@ fn system_of(
         connections,
         bonds: proper.bonds,
         record: proper.record,
-        outputs_of_interest: crate::spec::OutputsOfInterest {
+        outputs_of_interest: orchestrator::spec::OutputsOfInterest {
             variables: proper.outputs_of_interest,
         },
         elements: proper.elements,
@@ -495,7 +495,7 @@ fn type_name(v: &ScalarVariable) -> &'static str {
 }
 
 fn nearest_variable(md: &ModelDescription, name: &str) -> String {
-    crate::names::did_you_mean(&crate::names::nearest(
+    orchestrator::names::did_you_mean(&orchestrator::names::nearest(
         name,
         md.model_variables.variables.iter().map(|v| v.name.as_str()),
     ))
@@ -598,7 +598,7 @@ fn connections_of(
                 .ok_or_else(|| {
                     bad(format!(
                         "{what}: the system has no element '{element}'{}",
-                        crate::names::did_you_mean(&crate::names::nearest(
+                        orchestrator::names::did_you_mean(&orchestrator::names::nearest(
                             element,
                             elements.iter().map(|e| e.component.name.as_str())
                         ))
@@ -616,7 +616,7 @@ fn connections_of(
                             " (its FMU has a variable '{connector}': declare it as an <ssd:Connector>)"
                         )
                     } else {
-                        crate::names::did_you_mean(&crate::names::nearest(
+                        orchestrator::names::did_you_mean(&orchestrator::names::nearest(
                             connector,
                             e.component.connectors.iter().map(|k| k.name.as_str()),
                         ))

@@ -21,9 +21,9 @@ use model_description::xml::{Attrs, Writer};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use super::SspError;
-use super::ssd::{Doc, Node, Ns};
-use crate::spec::{
+use crate::SspError;
+use crate::ssd::{Doc, Node, Ns};
+use orchestrator::spec::{
     Algorithm, BondSideSpec, BondSpec, ExplicitPort, Interpolation, Isolation, PortInputSpec,
     RecordSpec, SampledElementSpec, VariableStepSpec,
 };

@@ -5,7 +5,7 @@
 //! bond as its two connections, flow one way and effort the other), each unit's
 //! parameter and start values as a parameter set (`resources/<unit>.ssv`), the default
 //! experiment, and what SSP has no words for in `proper`'s annotations
-//! ([`super::annotation`]). The bytes depend on the system alone (sorted entries, fixed
+//! ([`crate::annotation`]). The bytes depend on the system alone (sorted entries, fixed
 //! timestamps, no dates in the XML).
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -15,15 +15,15 @@ use std::path::Path;
 use model_description::{Causality, ModelDescription, PortInput, ScalarVariable, VariableKind};
 use percent_encoding::{AsciiSet, NON_ALPHANUMERIC, utf8_percent_encode};
 
-use super::annotation::{
+use crate::annotation::{
     BondMember, Carries, ProperExperiment, ProperSystem, ProperTable, ProperUnit,
 };
-use super::ssd::{
+use crate::ssd::{
     self, Binding, Component, Connection, Connector, ConnectorType, DefaultExperiment, Kind,
     Parameter, ParameterSet, ParameterValue, Ssd, System, UnitDefinition,
 };
-use super::{SSD_FILE, SspError};
-use crate::spec::{
+use crate::{SSD_FILE, SspError};
+use orchestrator::spec::{
     BondSideSpec, BondSpec, Isolation, PortInputSpec, SystemSpec, TableSpec, TomlValue,
 };
 
@@ -63,7 +63,7 @@ pub(super) fn find<'p, 'a>(
         .ok_or_else(|| {
             format!(
                 "{what}: no unit or table '{element}'{}",
-                crate::names::did_you_mean(&crate::names::nearest(
+                orchestrator::names::did_you_mean(&orchestrator::names::nearest(
                     element,
                     parts.iter().map(|p| p.name)
                 ))
@@ -72,7 +72,7 @@ pub(super) fn find<'p, 'a>(
     let v = parts[i].description.variable(var).ok_or_else(|| {
         format!(
             "{what}: '{element}' has no variable '{var}'{}",
-            crate::names::did_you_mean(&crate::names::nearest(
+            orchestrator::names::did_you_mean(&orchestrator::names::nearest(
                 var,
                 parts[i]
                     .description
@@ -208,7 +208,7 @@ fn parameter_value(
     let v = md.variable(name).ok_or_else(|| {
         format!(
             "{what}: the FMU has no variable '{name}'{}",
-            crate::names::did_you_mean(&crate::names::nearest(
+            orchestrator::names::did_you_mean(&orchestrator::names::nearest(
                 name,
                 md.model_variables.variables.iter().map(|v| v.name.as_str())
             ))

@@ -1,10 +1,10 @@
 //! Systems in and out as SSP 1.0 (System Structure and Parameterization, Modelica
 //! Association): the exchange format for systems of FMUs that OMSimulator, fmpy,
 //! libcosim and SSP-capable HIL tools read. The system file (TOML) stays the
-//! human-friendly format; this module converts.
+//! human-friendly format; this crate converts.
 //!
-//! - [`export`]: a [`SystemSpec`](crate::SystemSpec) and its folder to `.ssp` bytes
-//!   (write them with [`crate::output_dir::write_bytes`]). Tables become TableSource FMUs
+//! - [`export`]: a [`SystemSpec`](orchestrator::SystemSpec) and its folder to `.ssp` bytes
+//!   (write them with [`orchestrator::output_dir::write_bytes`]). Tables become TableSource FMUs
 //!   made by the caller.
 //! - [`import`]: an `.ssp` (or an unpacked SSP folder, or an `.ssd` file) to a system
 //!   folder with `system.toml`, which every verb then loads like any system file: one
