@@ -141,12 +141,14 @@ fn parse_name<T: DeserializeOwned>(doc: &Doc, node: &Node, attr: &str) -> Result
     })
 }
 
-/// The `proper` element of an `ssc:Annotation` of `kind`, or None for another tool's.
+/// The `proper` element of an `ssc:Annotation` of `kind`, or None for another tool's;
+/// it takes `version` and the `accepted` attributes.
 fn proper_root<'a>(
     doc: &Doc,
     annotation: &Node<'a>,
     kind: &str,
     element: &str,
+    accepted: &[&str],
 ) -> Result<Option<Node<'a>>, SspError> {
     if annotation.attr("type") != Some(kind) {
         return Ok(None);
@@ -179,6 +181,10 @@ fn proper_root<'a>(
             ),
         ));
     }
+    let accepted: Vec<&str> = std::iter::once("version")
+        .chain(accepted.iter().copied())
+        .collect();
+    check_attributes(doc, &root, &accepted)?;
     Ok(Some(root))
 }
 
@@ -193,9 +199,49 @@ fn children<'a>(doc: &Doc, node: &Node<'a>, allowed: &[&str]) -> Result<Vec<Node
     Ok(out)
 }
 
+/// Refuses an attribute of a `proper` element that it does not take: the annotation is
+/// `proper`'s own format, so a misspelt attribute (`isolaton="process"`) would otherwise
+/// be dropped and its setting silently left at the default. Namespace declarations and
+/// attributes of other namespaces (`xml:lang`, another tool's) are not `proper`'s and pass.
+fn check_attributes(doc: &Doc, node: &Node, accepted: &[&str]) -> Result<(), SspError> {
+    for a in &node.el.attributes {
+        if a.name == "xmlns" || a.name.starts_with("xmlns:") {
+            continue;
+        }
+        let local = match a.name.split_once(':') {
+            None => a.name.as_str(),
+            Some((prefix, _)) if node.uri(prefix) != Some(PROPER_NS) => continue,
+            // `proper:isolation`: attributes are unprefixed, so this one is never read.
+            Some(_) => "",
+        };
+        if accepted.contains(&local) {
+            continue;
+        }
+        let hint = orchestrator::names::did_you_mean(&orchestrator::names::nearest(
+            a.name.rsplit(':').next().unwrap_or(&a.name),
+            accepted.iter().copied(),
+        ));
+        return Err(doc.error(
+            a.offset,
+            format!(
+                "{}: unknown attribute `{}`{hint}; <{}> takes {}",
+                node.label(),
+                tables::clip(&a.name),
+                node.el.name,
+                accepted
+                    .iter()
+                    .map(|a| format!("`{a}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads the `proper.system` annotation (None for other annotations).
 pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>, SspError> {
-    let Some(root) = proper_root(doc, annotation, SYSTEM_TYPE, "System")? else {
+    let Some(root) = proper_root(doc, annotation, SYSTEM_TYPE, "System", &[])? else {
         return Ok(None);
     };
     let mut p = ProperSystem::default();
@@ -216,9 +262,17 @@ pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>,
         let name = || doc.required(&n, "name").map(str::to_string);
         match n.name().1 {
             "Unit" => {
+                check_attributes(
+                    doc,
+                    &n,
+                    &["name", "stepMultiple", "isolation", "stepTimeout"],
+                )?;
                 let start = children(doc, &n, &["Start"])?
                     .iter()
-                    .map(|s| doc.required(s, "variable").map(str::to_string))
+                    .map(|s| {
+                        check_attributes(doc, s, &["variable"])?;
+                        doc.required(s, "variable").map(str::to_string)
+                    })
                     .collect::<Result<_, _>>()?;
                 let step_multiple = match doc.int(&n, "stepMultiple")? {
                     None => 1,
@@ -241,12 +295,16 @@ pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>,
                     start,
                 });
             }
-            "Table" => p.tables.push(ProperTable {
-                name: name()?,
-                file: doc.required(&n, "file")?.to_string(),
-                interpolation: parse_name(doc, &n, "interpolation")?,
-            }),
+            "Table" => {
+                check_attributes(doc, &n, &["name", "file", "interpolation"])?;
+                p.tables.push(ProperTable {
+                    name: name()?,
+                    file: doc.required(&n, "file")?.to_string(),
+                    interpolation: parse_name(doc, &n, "interpolation")?,
+                })
+            }
             "Bond" => {
+                check_attributes(doc, &n, &["name"])?;
                 let sides = children(doc, &n, &["Port", "Variables"])?;
                 let [a, b] = sides.as_slice() else {
                     return Err(doc.error(
@@ -265,9 +323,13 @@ pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>,
                 });
             }
             "Record" => {
+                check_attributes(doc, &n, &["bondPowers", "defaultVariables"])?;
                 let patterns = children(doc, &n, &["Pattern"])?
                     .iter()
-                    .map(|s| doc.required(s, "name").map(str::to_string))
+                    .map(|s| {
+                        check_attributes(doc, s, &["name"])?;
+                        doc.required(s, "name").map(str::to_string)
+                    })
                     .collect::<Result<Vec<_>, _>>()?;
                 let default = doc.boolean(&n, "defaultVariables")?.unwrap_or(false);
                 p.record = RecordSpec {
@@ -275,16 +337,27 @@ pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>,
                     bond_powers: doc.boolean(&n, "bondPowers")?.unwrap_or(true),
                 };
             }
-            "OutputOfInterest" => p.outputs_of_interest.push(name()?),
-            "Element" => p.elements.push(SampledElementSpec {
-                unit: doc.required(&n, "unit")?.to_string(),
-                name: name()?,
-                kind: parse_name(doc, &n, "kind")?,
-                domain: parse_name(doc, &n, "domain")?,
-                effort: doc.required(&n, "effort")?.to_string(),
-                flow: doc.required(&n, "flow")?.to_string(),
-            }),
+            "OutputOfInterest" => {
+                check_attributes(doc, &n, &["name"])?;
+                p.outputs_of_interest.push(name()?)
+            }
+            "Element" => {
+                check_attributes(
+                    doc,
+                    &n,
+                    &["unit", "name", "kind", "domain", "effort", "flow"],
+                )?;
+                p.elements.push(SampledElementSpec {
+                    unit: doc.required(&n, "unit")?.to_string(),
+                    name: name()?,
+                    kind: parse_name(doc, &n, "kind")?,
+                    domain: parse_name(doc, &n, "domain")?,
+                    effort: doc.required(&n, "effort")?.to_string(),
+                    flow: doc.required(&n, "flow")?.to_string(),
+                })
+            }
             _ => {
+                check_attributes(doc, &n, &["variable", "unit"])?;
                 p.display_units.insert(
                     doc.required(&n, "variable")?.to_string(),
                     doc.required(&n, "unit")?.to_string(),
@@ -297,8 +370,14 @@ pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>,
 
 fn read_side(doc: &Doc, n: &Node) -> Result<BondSideSpec, SspError> {
     if n.is(Ns::Proper, "Port") {
+        check_attributes(doc, n, &["name"])?;
         return Ok(BondSideSpec::Port(doc.required(n, "name")?.to_string()));
     }
+    check_attributes(
+        doc,
+        n,
+        &["unit", "effort", "flow", "input", "powerIntoUnit"],
+    )?;
     Ok(BondSideSpec::Explicit(ExplicitPort {
         unit: doc.required(n, "unit")?.to_string(),
         effort: doc.required(n, "effort")?.to_string(),
@@ -310,17 +389,36 @@ fn read_side(doc: &Doc, n: &Node) -> Result<BondSideSpec, SspError> {
 
 /// Reads the `proper.experiment` annotation (None for other annotations).
 pub fn read_experiment(doc: &Doc, annotation: &Node) -> Result<Option<ProperExperiment>, SspError> {
-    let Some(root) = proper_root(doc, annotation, EXPERIMENT_TYPE, "Experiment")? else {
+    let Some(root) = proper_root(
+        doc,
+        annotation,
+        EXPERIMENT_TYPE,
+        "Experiment",
+        &[
+            "step",
+            "algorithm",
+            "threads",
+            "outputInterval",
+            "tolerance",
+        ],
+    )?
+    else {
         return Ok(None);
     };
     let mut order = None;
     let mut variable_step = None;
     for n in children(doc, &root, &["Order", "VariableStep"])? {
         if n.is(Ns::Proper, "Order") {
+            check_attributes(doc, &n, &["unit"])?;
             order
                 .get_or_insert_with(Vec::new)
                 .push(doc.required(&n, "unit")?.to_string());
         } else {
+            check_attributes(
+                doc,
+                &n,
+                &["minStep", "maxStep", "rtol", "atol", "rollback", "quantum"],
+            )?;
             let bound = |attr| {
                 doc.required(&n, attr)?;
                 Ok::<f64, SspError>(doc.double(&n, attr)?.expect("required"))
@@ -355,7 +453,7 @@ pub fn read_experiment(doc: &Doc, annotation: &Node) -> Result<Option<ProperExpe
 
 /// Reads a `proper.bond` annotation of a connection (None for other annotations).
 pub fn read_bond_member(doc: &Doc, annotation: &Node) -> Result<Option<BondMember>, SspError> {
-    let Some(root) = proper_root(doc, annotation, BOND_TYPE, "Bond")? else {
+    let Some(root) = proper_root(doc, annotation, BOND_TYPE, "Bond", &["name", "carries"])? else {
         return Ok(None);
     };
     let carries = match doc.required(&root, "carries")? {
@@ -513,4 +611,134 @@ pub fn write_bond_member(w: &mut Writer, b: &BondMember) {
         .str("name", &b.bond)
         .str("carries", carries);
     annotation(w, BOND_TYPE, "proper:Bond", attrs, |_| {});
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::SspError;
+    use crate::ssd::{SSC_NS, SSD_NS, read_ssd};
+    use orchestrator::Isolation;
+
+    /// A package's `SystemStructure.ssd` with each of `proper`'s annotations, written the
+    /// way `export` writes them.
+    fn ssd() -> String {
+        format!(
+            r#"<?xml version="1.0"?>
+<ssd:SystemStructureDescription xmlns:ssd="{SSD_NS}" xmlns:ssc="{SSC_NS}" version="1.0" name="t">
+  <ssd:System name="root">
+    <ssd:Elements><ssd:Component name="A" source="resources/a.fmu"/></ssd:Elements>
+    <ssd:Annotations>
+      <ssc:Annotation type="proper.system">
+        <proper:System xmlns:proper="urn:proper:ssp:1" version="1">
+          <proper:Unit name="A" isolation="process" stepTimeout="2.5"/>
+          <proper:Table name="drive" file="torque.csv" interpolation="step"/>
+          <proper:Record bondPowers="false" defaultVariables="true"/>
+        </proper:System>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="1">
+    <ssd:Annotations>
+      <ssc:Annotation type="proper.experiment">
+        <proper:Experiment xmlns:proper="urn:proper:ssp:1" version="1" step="0.001" algorithm="jacobi" threads="1"/>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>"#
+        )
+    }
+
+    /// Issue 27 item 17: a misspelt attribute in `proper`'s own annotation was dropped and
+    /// its setting left at the default (`isolaton="process"` ran the unit in-process);
+    /// each is refused naming the attribute, the element, the file, line and column, and
+    /// what the element takes, with the nearest accepted name. (SSP 1.0 section 5.4
+    /// leaves an annotation's content to its tool; this one is `proper`'s.)
+    #[test]
+    fn a_misspelt_attribute_of_a_proper_annotation_is_refused_naming_it() {
+        let good = read_ssd(&ssd(), "t.ssd").unwrap();
+        let proper = good.system.proper.as_ref().unwrap();
+        assert_eq!(proper.units[0].isolation, Isolation::Process);
+        assert_eq!(proper.units[0].step_timeout, Some(2.5));
+        assert!(!proper.record.bond_powers);
+        for (right, wrong, line, element, suggestion, takes) in [
+            (
+                "isolation=",
+                "isolaton=",
+                8,
+                "<proper:Unit name=\"A\">",
+                "isolation",
+                "`name`, `stepMultiple`, `isolation`, `stepTimeout`",
+            ),
+            (
+                "stepTimeout=",
+                "steptimeout=",
+                8,
+                "<proper:Unit name=\"A\">",
+                "stepTimeout",
+                "`name`, `stepMultiple`, `isolation`, `stepTimeout`",
+            ),
+            (
+                "interpolation=",
+                "interpolaton=",
+                9,
+                "<proper:Table name=\"drive\">",
+                "interpolation",
+                "`name`, `file`, `interpolation`",
+            ),
+            (
+                "bondPowers=",
+                "bondpowers=",
+                10,
+                "<proper:Record>",
+                "bondPowers",
+                "`bondPowers`, `defaultVariables`",
+            ),
+            (
+                " step=",
+                " stpe=",
+                18,
+                "<proper:Experiment>",
+                "step",
+                "`version`, `step`, `algorithm`, `threads`, `outputInterval`, `tolerance`",
+            ),
+        ] {
+            let text = ssd().replace(right, wrong);
+            let attribute = wrong.trim().trim_end_matches('=');
+            let message = match read_ssd(&text, "t.ssd") {
+                Err(SspError::Invalid(m)) => m,
+                other => panic!("{attribute}: accepted: {other:?}"),
+            };
+            let column = text.lines().nth(line - 1).unwrap().find(attribute).unwrap() + 1;
+            assert_eq!(
+                message,
+                format!(
+                    "t.ssd:{line}:{column}: {element}: unknown attribute `{attribute}` (did you mean '{suggestion}'?); <{}> takes {takes}",
+                    element
+                        .trim_start_matches('<')
+                        .split([' ', '>'])
+                        .next()
+                        .unwrap()
+                ),
+            );
+        }
+    }
+
+    /// Declarations and other namespaces' attributes on a `proper` element are not
+    /// `proper`'s and pass; a `proper:`-prefixed one is not read, so it is refused too.
+    #[test]
+    fn foreign_attributes_pass_and_prefixed_proper_ones_are_refused() {
+        let text = ssd().replace(
+            "<proper:Unit name=\"A\"",
+            "<proper:Unit xmlns:o=\"urn:other\" o:colour=\"red\" xml:lang=\"en\" name=\"A\"",
+        );
+        read_ssd(&text, "t.ssd").unwrap();
+        let text = ssd().replace(" isolation=", " proper:isolation=");
+        match read_ssd(&text, "t.ssd") {
+            Err(SspError::Invalid(m)) => assert!(
+                m.contains("unknown attribute `proper:isolation` (did you mean 'isolation'?)"),
+                "{m}"
+            ),
+            other => panic!("accepted: {other:?}"),
+        }
+    }
 }

@@ -323,7 +323,7 @@ impl<'a> Node<'a> {
     }
 
     /// The namespace URI bound to `prefix` here.
-    fn uri(&self, prefix: &str) -> Option<&str> {
+    pub(crate) fn uri(&self, prefix: &str) -> Option<&str> {
         self.scope
             .iter()
             .rev()
