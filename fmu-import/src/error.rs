@@ -22,6 +22,16 @@ pub enum ImportError {
         /// What the zip reader said.
         detail: String,
     },
+    /// A zip archive whose end is missing: the last central directory in the file is that
+    /// of an archive starting inside it (an FMU stored in a truncated SSP), so its entries
+    /// are not this archive's.
+    #[error("{}: the archive is truncated or corrupt: {detail}", .path.display())]
+    Truncated {
+        /// The archive.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
     /// An archive entry whose contents cannot be decompressed (bad CRC, truncated data).
     #[error("{}: entry '{entry}' is corrupt: {detail}", .archive.display())]
     CorruptEntry {

@@ -144,6 +144,19 @@ pub(crate) fn extract(archive: &Path, options: &OpenOptions) -> Result<TempDir, 
         path: archive.to_owned(),
         detail: e.to_string(),
     })?;
+    // The zip reader takes the last end-of-central-directory record it finds. In a file
+    // cut short, that can be the end of an archive stored inside it (an FMU in an SSP),
+    // whose entries would then pass for the file's own: an archive (FMI 2.0 section 1.2:
+    // an FMU is a zip file) starts at the file's first byte.
+    if zip.offset() != 0 {
+        return Err(ImportError::Truncated {
+            path: archive.to_owned(),
+            detail: format!(
+                "its last central directory describes an archive starting {} bytes into the file (one stored inside it), not the file's own",
+                zip.offset()
+            ),
+        });
+    }
 
     if zip.len() > options.max_entries {
         return Err(ImportError::TooManyEntries {

@@ -429,3 +429,45 @@ fn the_description_alone_is_read_with_the_same_checks() {
         "{e}"
     );
 }
+
+/// Issue 27 item 20: an archive cut short after an archive stored inside it (an SSP
+/// truncated after one of its FMUs) was read as that inner archive: the zip reader takes
+/// the last end-of-central-directory record in the file, the inner FMU's. It is refused
+/// as truncated, naming the file, and nothing is extracted.
+#[test]
+fn an_archive_cut_after_an_archive_stored_in_it_is_refused_as_truncated() {
+    let xml = description();
+    let (_inner_dir, inner) = pack(&[Entry::File("modelDescription.xml", xml.as_bytes())]);
+    let inner = std::fs::read(inner).unwrap();
+    let dir = tempfile::tempdir_in(common::scratch()).unwrap();
+    let path = dir.path().join("system.ssp");
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+    let stored =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    zip.start_file("SystemStructure.ssd", stored).unwrap();
+    std::io::Write::write_all(&mut zip, b"<ssd/>").unwrap();
+    zip.start_file("resources/unit.fmu", stored).unwrap();
+    std::io::Write::write_all(&mut zip, &inner).unwrap();
+    zip.finish().unwrap();
+    // Cut right after the inner archive's bytes: the outer central directory is gone.
+    let bytes = std::fs::read(&path).unwrap();
+    let end = bytes
+        .windows(inner.len())
+        .position(|w| w == inner.as_slice())
+        .unwrap()
+        + inner.len();
+    std::fs::write(&path, &bytes[..end]).unwrap();
+    let root = extraction_root();
+    let error = fmu_import::extract_archive(&path, &options(&root))
+        .expect_err("a truncated archive must not extract");
+    assert!(
+        matches!(&error, ImportError::Truncated { path: p, .. } if *p == path),
+        "{error:?}"
+    );
+    let message = error.to_string();
+    assert!(
+        message.contains("system.ssp: the archive is truncated or corrupt"),
+        "{message}"
+    );
+    assert_eq!(leftovers(root.path()), Vec::<String>::new());
+}
