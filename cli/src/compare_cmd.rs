@@ -6,20 +6,20 @@ use std::process::ExitCode;
 
 use clap::Args;
 use orchestrator::output_dir as output;
-use reducer::Scenario;
 use reducer::comparison::{self, Candidate, CompareOptions, FigureRequest, parse_labelled};
 use reducer::report::{display_unit, speedup_text};
 
-use crate::reduce_cmd::{Failure, RunArgs, bad, emit, outln, settings};
+use crate::reduce_cmd::{Failure, RunArgs, bad, emit, load_scenario, outln, settings};
 
 /// `proper compare`.
 #[derive(Args, Debug)]
 pub struct CompareArgs {
-    /// The base system file: the reference every other system is compared with (its
-    /// element count is 100 %).
+    /// The base system file (or an SSP: `.ssp`, unpacked folder, `.ssd`): the reference
+    /// every other system is compared with (its element count is 100 %).
     pub system: PathBuf,
-    /// A system to compare with the base, `LABEL=SYSTEM.toml` (repeatable); LABEL names it
-    /// in the tables and figures and its results folder runs/LABEL/.
+    /// A system to compare with the base, `LABEL=SYSTEM.toml` or `LABEL=SYSTEM.ssp`
+    /// (repeatable); LABEL names it in the tables and figures and its results folder
+    /// runs/LABEL/.
     #[arg(long = "with", value_name = "LABEL=SYSTEM", required = true)]
     pub with: Vec<String>,
     /// The base system's label.
@@ -53,11 +53,20 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> Result<ExitCode, Failure> {
         .map(|f| FigureRequest::parse(f))
         .collect::<Result<_, _>>()
         .map_err(bad)?;
-    let base = Scenario::load(&args.system)?;
+    // An SSP is imported into a temporary folder (kept while the comparison runs) and
+    // named by its own path in the report.
+    let (mut base, _base_import) = load_scenario(&args.system, None)?;
+    base.path = args.system.clone();
+    let mut imports = Vec::new();
     let mut others = Vec::new();
     for text in &args.with {
         let (label, path) = parse_labelled(text).map_err(bad)?;
-        let scenario = Scenario::load(&path).map_err(|e| bad(format!("--with {text}: {e}")))?;
+        let (mut scenario, import) = load_scenario(&path, None).map_err(|e| Failure {
+            message: format!("--with {text}: {e}"),
+            code: e.code,
+        })?;
+        scenario.path = path;
+        imports.push(import);
         others.push(Candidate { label, scenario });
     }
     let options = CompareOptions {

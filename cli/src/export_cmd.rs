@@ -115,6 +115,26 @@ pub fn write_ssp(
     Ok(())
 }
 
+/// What to tell an fmpy user about a package whose units carry `parameters` or `start`
+/// values: they go into parameter sets (`.ssv`), which fmpy's SSP runner reads but never
+/// applies (fmpy 0.3.32 sets only the `parameter_set` its caller passes), so there those
+/// units would run at their FMUs' defaults. None when no unit has any.
+pub fn fmpy_note(spec: &SystemSpec) -> Option<String> {
+    let units: Vec<&str> = spec
+        .units
+        .iter()
+        .filter(|u| !u.parameters.is_empty() || !u.start.is_empty())
+        .map(|u| u.name.as_str())
+        .collect();
+    (!units.is_empty()).then(|| {
+        format!(
+            "note: the parameter and start values of {} are in the package's parameter sets (resources/<unit>.ssv); fmpy's simulate_ssp does not apply parameter sets and would run {} at the FMUs' defaults: pass them as its parameter_set, as systems/examples/fmpy_ssp.py does (docs/ssp.md)",
+            units.join(", "),
+            if units.len() == 1 { "it" } else { "them" }
+        )
+    })
+}
+
 /// Runs `proper export-ssp`.
 pub fn export(args: &ExportArgs) -> Result<(), Failure> {
     if ssp::is_ssp(&args.system) {
@@ -148,6 +168,9 @@ pub fn export(args: &ExportArgs) -> Result<(), Failure> {
         spec.bonds.len(),
         args.out.display()
     );
+    if let Some(note) = fmpy_note(&spec) {
+        eprintln!("{note}");
+    }
     Ok(())
 }
 

@@ -179,9 +179,10 @@ The .ssp holds SystemStructure.ssd (SSP 1.0: a component per unit with its conne
 units, the connections, each bond as its two connections, the default experiment), every unit's
 FMU and parameter set (.ssv) under resources/, and each table as a TableSource FMU playing its CSV.
 What SSP has no words for (bonds, tables, step, algorithm, outputs of interest, ...) is in
-proper's annotations, so `proper run`, `activity` and `reduce` read the .ssp back as the same
-system: bit-identical results. fmpy, OMSimulator and other SSP tools run it as components and
-connections. See docs/ssp.md.",
+proper's annotations, so `proper run`, `activity`, `reduce`, `tune` and `compare` read the .ssp
+back as the same system: bit-identical results. fmpy, OMSimulator and other SSP tools run it as
+components and connections; fmpy's simulate_ssp does not apply parameter sets (a note says when
+there are any): systems/examples/fmpy_ssp.py passes them. See docs/ssp.md.",
         after_help = EXIT_CODES
     )]
     ExportSsp(export_cmd::ExportArgs),

@@ -43,7 +43,8 @@ pub struct WindowArgs {
 pub struct ActivityArgs {
     /// The system file, or an SSP (`.ssp`, unpacked folder, `.ssd`).
     pub system: PathBuf,
-    /// Another scenario (system file) to rank too (repeatable); the report combines them.
+    /// Another scenario (system file or SSP) to rank too (repeatable); the report combines
+    /// them.
     #[arg(long = "scenario", value_name = "SYSTEM")]
     pub scenarios: Vec<PathBuf>,
     /// Threshold (%) for the combined view of several scenarios.
@@ -167,7 +168,8 @@ impl CriterionArgs {
 /// `proper tune`.
 #[derive(Args, Debug)]
 pub struct TuneArgs {
-    /// The system file.
+    /// The system file, or an SSP (`.ssp`, unpacked folder, `.ssd`; it is unpacked into
+    /// DIR/input/, which full-tuned.toml refers to).
     pub system: PathBuf,
     #[command(flatten)]
     pub criterion: CriterionArgs,
@@ -242,8 +244,9 @@ impl From<crate::common::Failure> for Failure {
 }
 
 /// The scenario of a system file, or of an SSP imported into `into` (a temporary
-/// folder when None), with the import kept alive.
-fn load_scenario(
+/// folder when None), with the import kept alive: how every verb that takes a system
+/// opens it.
+pub(crate) fn load_scenario(
     path: &std::path::Path,
     into: Option<&std::path::Path>,
 ) -> Result<(Scenario, SystemSource), Failure> {
@@ -401,9 +404,14 @@ pub fn activity(args: &ActivityArgs) -> Result<ExitCode, Failure> {
 pub fn tune(args: &TuneArgs, quiet: bool) -> Result<ExitCode, Failure> {
     let criterion = args.criterion.criterion()?;
     let settings = settings(&args.run)?;
-    let scenario = Scenario::load(&args.system)?;
+    // An SSP is checked in a temporary folder first: a refused one writes nothing.
+    let (mut scenario, mut source) = load_scenario(&args.system, None)?;
     output::prepare_dir(&args.out, args.force)?;
     let report = output::marked(&args.out, "tune", || -> Result<_, Failure> {
+        if source.file != args.system {
+            // full-tuned.toml refers to the units' FMUs: keep them in the output folder.
+            (scenario, source) = load_scenario(&args.system, Some(&args.out.join("input")))?;
+        }
         reducer::evaluation::tune::tune(
             &scenario,
             &settings,
@@ -556,6 +564,13 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
                 "  reduced system as SSP: {}",
                 args.out.join("system.ssp").display()
             );
+            if let Some(note) = orchestrator::SystemSpec::read(&report.reduced_system)
+                .ok()
+                .as_ref()
+                .and_then(crate::export_cmd::fmpy_note)
+            {
+                eprintln!("{note}");
+            }
         }
         for o in &report.evaluation.comparison.outputs {
             let (unit, f) = reducer::report::display_unit(&o.name, &o.unit, &report.display_units);

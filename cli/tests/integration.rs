@@ -12,4 +12,5 @@ mod isolation;
 mod pythonfmu;
 mod reduce;
 mod ssp;
+mod ssp_verbs;
 mod third_party;

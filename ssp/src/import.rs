@@ -680,6 +680,14 @@ fn connections_of(
             let (f, o) = c.transformation.unwrap_or((1.0, 0.0));
             scale = Some(a * f);
             offset = Some(a * o + b).filter(|x| *x != 0.0);
+        } else if from_unit.is_some()
+            && to_unit.is_some()
+            && from_unit != to_unit
+            && scale.is_none()
+        {
+            // suppressUnitConversion="true" between units that differ: the value passes
+            // as it is (SSP 1.0 section 5.3.4), which the system file states as scale 1.
+            scale = Some(1.0);
         }
         let from_name = format!("{}.{}", elements[from.0].component.name, from.1);
         let to_name = format!("{}.{}", elements[to.0].component.name, to.1);
