@@ -239,6 +239,35 @@ fn check_attributes(doc: &Doc, node: &Node, accepted: &[&str]) -> Result<(), Ssp
     Ok(())
 }
 
+/// Refuses an attribute in `proper`'s namespace on an element that is not `proper`'s
+/// (`<ssd:Component proper:isolation="process">`): `proper` reads its settings only from
+/// its annotations, so such an attribute would be silently ignored.
+pub fn refuse_stray_attributes(doc: &Doc, node: &Node) -> Result<(), SspError> {
+    if node.name().0 == Ns::Proper {
+        // Checked attribute by attribute where the annotation is read.
+        return Ok(());
+    }
+    for a in &node.el.attributes {
+        if let Some((prefix, _)) = a.name.split_once(':')
+            && prefix != "xmlns"
+            && node.uri(prefix) == Some(PROPER_NS)
+        {
+            return Err(doc.error(
+                a.offset,
+                format!(
+                    "{}: attribute `{}` is in proper's namespace ({PROPER_NS}), which proper reads only in its annotations (docs/ssp.md)",
+                    node.label(),
+                    tables::clip(&a.name)
+                ),
+            ));
+        }
+    }
+    for child in node.children() {
+        refuse_stray_attributes(doc, &child)?;
+    }
+    Ok(())
+}
+
 /// Reads the `proper.system` annotation (None for other annotations).
 pub fn read_system(doc: &Doc, annotation: &Node) -> Result<Option<ProperSystem>, SspError> {
     let Some(root) = proper_root(doc, annotation, SYSTEM_TYPE, "System", &[])? else {
@@ -720,6 +749,22 @@ mod tests {
                         .unwrap()
                 ),
             );
+        }
+    }
+
+    /// An attribute in `proper`'s namespace on an SSP element is never read: refused.
+    #[test]
+    fn a_proper_attribute_on_an_ssp_element_is_refused() {
+        let text = ssd().replace(
+            "<ssd:Component name=\"A\"",
+            "<ssd:Component xmlns:p=\"urn:proper:ssp:1\" p:isolation=\"process\" name=\"A\"",
+        );
+        match read_ssd(&text, "t.ssd") {
+            Err(SspError::Invalid(m)) => assert!(
+                m.starts_with("t.ssd:4:61: <ssd:Component name=\"A\">: attribute `p:isolation` is in proper's namespace"),
+                "{m}"
+            ),
+            other => panic!("accepted: {other:?}"),
         }
     }
 

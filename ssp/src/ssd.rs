@@ -526,6 +526,7 @@ pub fn read_ssd(text: &str, file: &str) -> Result<Ssd, SspError> {
             ),
         ));
     }
+    annotation::refuse_stray_attributes(&doc, &root)?;
     let mut ssd = Ssd {
         name: doc.required(&root, "name")?.to_string(),
         version: check_version(&doc, &root, "SystemStructureDescription")?,
