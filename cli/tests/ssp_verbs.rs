@@ -190,7 +190,10 @@ fn tune_and_compare_read_an_exported_ssp() {
         for key in ["rms", "max_abs", "nrms", "final_error"] {
             assert_eq!(o[key], 0.0, "{} {key}: {o}", o["name"]);
         }
-        assert!(o["final_full"].as_f64().unwrap().abs() > 1e-3, "it moved: {o}");
+        assert!(
+            o["final_full"].as_f64().unwrap().abs() > 1e-3,
+            "it moved: {o}"
+        );
     }
     // The package as the compared system too.
     let o = proper(
@@ -290,7 +293,10 @@ fn the_two_rotors_example_ssd_zipped_with_its_fmu_imports_and_runs_as_its_system
     }
     // R1 spins up under its torque of 1 N.m (J = b = 0.5): 2 (1 - e^(-t)) rad/s.
     let r1 = ssp_rows.last().unwrap()[ssp_header.iter().position(|c| c == "R1.speed").unwrap()];
-    assert!((r1 - 2.0 * (1.0 - (-2.0f64).exp())).abs() < 1e-3, "R1.speed {r1}");
+    assert!(
+        (r1 - 2.0 * (1.0 - (-2.0f64).exp())).abs() < 1e-3,
+        "R1.speed {r1}"
+    );
 }
 
 /// Item 5: a system exported with its parameters in the package's `.ssv` files ran in
@@ -330,7 +336,14 @@ fn fmpy_applies_an_exported_systems_parameter_sets_with_the_readme_recipe() {
     let theirs_csv = d.path().join("fmpy.csv");
     let o = std::process::Command::new(&python)
         .arg(repo().join("tests/python/fmpy_ssp.py"))
-        .args([s(&package), "2", "1e-3", s(&theirs_csv), "R1.speed", "R2.speed"])
+        .args([
+            s(&package),
+            "2",
+            "1e-3",
+            s(&theirs_csv),
+            "R1.speed",
+            "R2.speed",
+        ])
         .output()
         .expect("python runs");
     ok(&o, "fmpy_ssp.py");
