@@ -8,7 +8,7 @@
 use energy::implicit::Tolerances;
 use energy::step::SetupError;
 use energy::{ElementInfo, EnergyModel, Integrator, RemovalSet, Simulation};
-use model_description::{EnergyAnnotation, PowerPort};
+use model_description::{EnergyAnnotation, EnergyElement, PowerPort};
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 use crate::{Declarations, FmuModel, InstanceContext, ModelError, ModelInfo};
@@ -280,6 +280,20 @@ impl<M: UnitModel> FmuModel for Unit<M> {
                 .min(0.0);
             }
         }
+        // Declared after every other variable so that the value references above stay
+        // as they were. A reducer reads the peak effort to tell an element that carries
+        // load at little power (a held brake) from one that does not matter.
+        for (i, e) in M::elements().into_iter().enumerate() {
+            let (effort_unit, flow_unit) = domain_units(e.domain);
+            v.local(format!("{}.effort", e.var), effort_unit, move |u: &Self| {
+                u.with_sim(|s| element_row(s, i).map_or(0.0, |_| s.effort(i, 0)))
+            })
+            .describe("effort of the element's first row: force or torque (the constraint force it carries when removed)");
+            v.local(format!("{}.flow", e.var), flow_unit, move |u: &Self| {
+                u.with_sim(|s| element_row(s, i).map_or(0.0, |_| s.flow(i, 0)))
+            })
+            .describe("flow of the element's first row: velocity or angular speed");
+        }
     }
 
     fn energy() -> Option<EnergyAnnotation> {
@@ -304,7 +318,14 @@ impl<M: UnitModel> FmuModel for Unit<M> {
             states_variable: Some("n_states".into()),
             power_residual_variable: Some("power_residual".into()),
             removed: None,
-            elements: M::elements().iter().map(ElementInfo::annotation).collect(),
+            elements: M::elements()
+                .iter()
+                .map(|e| EnergyElement {
+                    effort: Some(format!("{}.effort", e.var)),
+                    flow: Some(format!("{}.flow", e.var)),
+                    ..e.annotation()
+                })
+                .collect(),
             ports,
             structure,
         })
@@ -367,5 +388,20 @@ impl<M: UnitModel> FmuModel for Unit<M> {
             .check_inputs(sim.time)
             .map_err(ModelError::Error)?;
         sim.step(&mut self.model, step).map_err(ModelError::Error)
+    }
+}
+
+/// The first row of element `i` in the simulation's layout, if it has one.
+fn element_row(s: &Simulation, i: usize) -> Option<usize> {
+    (s.layout.elem_rows.get(i).copied().unwrap_or(0) > 0).then(|| s.layout.elem_row0[i])
+}
+
+/// The effort and flow units of an energy domain ("" where `describe` knows no name).
+fn domain_units(domain: energy::EnergyDomain) -> (&'static str, &'static str) {
+    match domain {
+        energy::EnergyDomain::Translational => ("N", "m/s"),
+        energy::EnergyDomain::Rotational => ("N.m", "rad/s"),
+        energy::EnergyDomain::Hydraulic => ("Pa", ""),
+        _ => ("", ""),
     }
 }

@@ -64,6 +64,11 @@ pub fn reduce(
         detail: e.to_string(),
     })?;
     scenario.check_targets(&options.targets)?;
+    if options.tune.is_some() {
+        scenario
+            .require_outputs_of_interest("proper reduce --tune")
+            .map_err(crate::scenario::ScenarioError::Invalid)?;
+    }
     scenario.check_element_names(&options.expected_kept)?;
 
     // Run and rank.

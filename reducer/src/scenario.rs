@@ -139,6 +139,30 @@ impl Scenario {
         &self.spec.outputs_of_interest.variables
     }
 
+    /// Refuses a scenario without outputs of interest for `what` (a verb that compares
+    /// runs on them), saying once how to declare them, with an output of the system as
+    /// the example.
+    pub fn require_outputs_of_interest(&self, what: &str) -> Result<(), String> {
+        if !self.outputs_of_interest().is_empty() {
+            return Ok(());
+        }
+        let example = self
+            .units
+            .iter()
+            .find_map(|u| {
+                u.description
+                    .variables_by_causality(model_description::Causality::Output)
+                    .first()
+                    .map(|v| format!("{}.{}", u.name, v.name))
+            })
+            .unwrap_or_else(|| "Unit.output".into());
+        Err(format!(
+            "{}: declares no outputs of interest, and {what} compares runs on them; \
+             declare them in the system file:\n  [outputs_of_interest]\n  variables = [\"{example}\"]",
+            self.path.display()
+        ))
+    }
+
     /// Every energy element of every unit.
     pub fn elements(&self) -> Vec<(&UnitInfo, &EnergyElement)> {
         self.units

@@ -28,6 +28,9 @@ pub enum EvaluationError {
     /// No step of the ladder ran accurately.
     #[error("{0}")]
     NoAccurateStep(String),
+    /// The scenario has nothing to compare (no outputs of interest).
+    #[error("{0}")]
+    NothingToCompare(String),
 }
 
 /// The comparison of a reduced system with the full one.

@@ -459,6 +459,9 @@ pub fn tune(
     rounds: usize,
     out: &Path,
 ) -> Result<TuneReport, TuneError> {
+    scenario
+        .require_outputs_of_interest("proper tune")
+        .map_err(EvaluationError::NothingToCompare)?;
     let reference = run(scenario, settings, &[], "reference run")?;
     let counts = super::state_counts(scenario, &reference);
     let stateless = super::stateless_units(&counts);

@@ -169,7 +169,8 @@ pub fn fmu_map(reductions: &[UnitReduction]) -> BTreeMap<String, PathBuf> {
 }
 
 /// Writes `out_dir/system.toml`: the original system with regenerated units pointing at
-/// `fmus/<unit>.fmu` and every other path made absolute (so the file runs from there).
+/// `fmus/<unit>.fmu` and every other path relative to `out_dir` (so the file runs from
+/// there, and the folder can be moved together with what it refers to).
 pub fn write_reduced_system(
     scenario: &Scenario,
     reductions: &[UnitReduction],
@@ -198,7 +199,8 @@ pub struct FileSettings<'a> {
 }
 
 /// Writes the scenario's system file to `path` with regenerated units pointing at
-/// `fmus/<unit>.fmu` (beside `path`), every other path made absolute, and `settings`
+/// `fmus/<unit>.fmu` (beside `path`), every other path relative to `path`'s folder
+/// ([`relative_to_folder`]), and `settings`
 /// applied (over the fitted `internal_steps`).
 pub fn write_system_file(
     scenario: &Scenario,
@@ -207,7 +209,10 @@ pub fn write_system_file(
     settings: Option<FileSettings<'_>>,
     path: &Path,
 ) -> Result<PathBuf, RegenerateError> {
-    let out_dir = path.parent().unwrap_or(Path::new("."));
+    let out_dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let io = |path: &Path, e: String| RegenerateError::Read {
         path: path.into(),
         detail: e,
@@ -216,6 +221,10 @@ pub fn write_system_file(
         path: path.into(),
         detail: e,
     };
+    // Paths to what the folder does not hold are written relative to it, so the folder
+    // can move with the files it refers to (a copy of the repository, a sibling folder).
+    std::fs::create_dir_all(out_dir).map_err(|e| write(out_dir, e.to_string()))?;
+    let folder = std::fs::canonicalize(out_dir).map_err(|e| write(out_dir, e.to_string()))?;
     let text =
         std::fs::read_to_string(&scenario.path).map_err(|e| io(&scenario.path, e.to_string()))?;
     let mut doc: toml::Table =
@@ -251,7 +260,7 @@ pub fn write_system_file(
                 }
                 None => {
                     let original = u.get("fmu").and_then(|f| f.as_str()).unwrap_or_default();
-                    scenario.base_dir.join(original).display().to_string()
+                    relative_to_folder(&scenario.base_dir.join(original), &folder)
                 }
             };
             u.insert("fmu".into(), toml::Value::String(path));
@@ -293,19 +302,19 @@ pub fn write_system_file(
     if let Some(toml::Value::Array(tables)) = doc.get_mut("tables") {
         for t in tables.iter_mut().filter_map(|t| t.as_table_mut()) {
             if let Some(file) = t.get("file").and_then(|f| f.as_str()) {
-                let abs = scenario.base_dir.join(file).display().to_string();
-                t.insert("file".into(), toml::Value::String(abs));
+                let rel = relative_to_folder(&scenario.base_dir.join(file), &folder);
+                t.insert("file".into(), toml::Value::String(rel));
             }
         }
     }
     let removed = removed(reductions);
     let body = toml::to_string(&doc).map_err(|e| write(out_dir, e.to_string()))?;
+    let source = relative_to_folder(&scenario.path, &folder);
     let mut header = if reductions.is_empty() {
-        format!("# Written by proper from {}\n", scenario.path.display())
+        format!("# Written by proper from {source}\n")
     } else {
         format!(
-            "# Reduced by proper from {}\n# removed ({}): {}\n",
-            scenario.path.display(),
+            "# Reduced by proper from {source}\n# removed ({}): {}\n",
             removed.len(),
             removed.join(", ")
         )
@@ -314,7 +323,49 @@ pub fn write_system_file(
         header.push_str(&format!("# {}\n", s.note));
     }
     header.push('\n');
-    std::fs::create_dir_all(out_dir).map_err(|e| write(out_dir, e.to_string()))?;
     orchestrator::output_dir::write_bytes(path, (header + &body).as_bytes())?;
     Ok(path.to_path_buf())
+}
+
+/// `path` as written in a file of `folder` (canonical): relative to it (`../..` up to the
+/// common ancestor, then down), so the file has no absolute path. A path that cannot be
+/// resolved (it does not exist) is made relative as given.
+pub fn relative_to_folder(path: &Path, folder: &Path) -> String {
+    let path = std::fs::canonicalize(path)
+        .or_else(|_| std::path::absolute(path))
+        .unwrap_or_else(|_| path.to_path_buf());
+    let (p, f): (Vec<_>, Vec<_>) = (path.components().collect(), folder.components().collect());
+    let common = p.iter().zip(&f).take_while(|(a, b)| a == b).count();
+    let mut rel = PathBuf::new();
+    for _ in common..f.len() {
+        rel.push("..");
+    }
+    for c in &p[common..] {
+        rel.push(c);
+    }
+    rel.display().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::relative_to_folder;
+    use std::path::Path;
+
+    #[test]
+    fn paths_are_written_relative_to_the_folder() {
+        let d = tempfile::tempdir().unwrap();
+        let root = std::fs::canonicalize(d.path()).unwrap();
+        std::fs::create_dir_all(root.join("a/b")).unwrap();
+        std::fs::create_dir_all(root.join("runs/r1")).unwrap();
+        std::fs::write(root.join("a/b/X.fmu"), b"").unwrap();
+        assert_eq!(
+            relative_to_folder(&root.join("a/b/X.fmu"), &root.join("runs/r1")),
+            "../../a/b/X.fmu"
+        );
+        assert_eq!(
+            relative_to_folder(&root.join("runs/r1/../../a/b/X.fmu"), &root.join("a")),
+            "b/X.fmu"
+        );
+        assert!(!relative_to_folder(&root.join("a/b/X.fmu"), Path::new("/")).starts_with('/'));
+    }
 }
