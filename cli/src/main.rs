@@ -105,8 +105,11 @@ by side at the same step and at each one's largest accurate step (--no-step-sear
 --tune also searches each one's cheapest faithful settings (see `proper tune`), writes them into
 DIR/system.toml and DIR/full-tuned.toml and times both there. --preserve-dissipation moves each
 removed resistance's loss onto a kept one on the same flow (report: each transfer, accuracy with
-and without).
-Writes DIR/report.md, report.json, ranking.csv, activity.png, full-vs-reduced.png, and with --ssp
+and without). A removed element that carries load at little power (a held brake, a stop) or that
+the run never exercised is named in a warning, in report.md and in summary.json; --keep-loaded
+keeps them.
+Writes DIR/report.md, report.json, ranking.csv, activity.png, full-vs-reduced.png,
+accuracy-vs-threshold.png (elements kept, worst NRMS, speed-up of every model tried), and with --ssp
 DIR/system.ssp (the reduced system as SSP 1.0, for fmpy and other SSP tools). The system may be
 an SSP itself: it is unpacked into DIR/input/.",
         after_help = EXIT_CODES

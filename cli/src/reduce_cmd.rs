@@ -116,6 +116,11 @@ pub struct ReduceArgs {
     /// the report lists each transfer and the accuracy with and without.
     #[arg(long)]
     pub preserve_dissipation: bool,
+    /// Keep the selected elements that carry load at little power (a held brake: peak
+    /// force at least 10 % of the largest kept on its coordinate) or that the run never
+    /// exercised (effort 0, an input that never left 0), instead of only warning.
+    #[arg(long)]
+    pub keep_loaded: bool,
     /// Output folder: fmus/, system.toml, report.md, report.json, figures.
     #[arg(long)]
     pub out: PathBuf,
@@ -516,6 +521,7 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
             None
         },
         preserve_dissipation: args.preserve_dissipation,
+        keep_loaded: args.keep_loaded,
     };
     output::prepare_dir(&args.out, args.force)?;
     let report = output::marked(&args.out, "reduce", || -> Result<_, Failure> {
@@ -538,6 +544,7 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
         }
         Ok(report)
     })?;
+    loaded_warnings(&report, &args.out)?;
     let mut out = String::new();
     if !quiet {
         outln!(
@@ -589,4 +596,39 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
     }
     emit(&out);
     Ok(ExitCode::SUCCESS)
+}
+
+/// The load-bearing elements of a reduction (`reducer::loaded`): each on stderr, and
+/// into summary.json as `warnings` (the marker `marked` wrote, kept as it is otherwise).
+fn loaded_warnings(report: &reducer::ReduceReport, out: &std::path::Path) -> Result<(), Failure> {
+    let lines: Vec<String> = report
+        .loaded
+        .iter()
+        .map(|l| {
+            if l.kept {
+                format!("kept (--keep-loaded) {}", l.message)
+            } else {
+                format!("warning: removed {}", l.message)
+            }
+        })
+        .collect();
+    if lines.is_empty() {
+        return Ok(());
+    }
+    let mut err = String::new();
+    for l in &lines {
+        outln!(err, "{l}");
+    }
+    if report.loaded.iter().any(|l| !l.kept) {
+        outln!(err, "  (proper reduce --keep-loaded keeps them; see report.md)");
+    }
+    eprint!("{err}");
+    let marker = out.join(output::MARKER_FILE);
+    let mut summary: serde_json::Value = std::fs::read_to_string(&marker)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_else(|| serde_json::json!({}));
+    summary["warnings"] = serde_json::json!(lines);
+    output::write_bytes(&marker, summary.to_string().as_bytes())?;
+    Ok(())
 }

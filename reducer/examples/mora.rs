@@ -25,6 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         expected_kept: Vec::new(),
         tune: None,
         preserve_dissipation: false,
+        keep_loaded: false,
     };
     let scenario = reducer::Scenario::load(&PathBuf::from(system))?;
     let report = reducer::reduce(&scenario, &options, &PathBuf::from(out))?;

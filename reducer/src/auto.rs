@@ -32,6 +32,29 @@ pub struct AutoStep {
     pub measured: Vec<Measured>,
     /// Why it was not accepted (target broken or ill-posed).
     pub note: String,
+    /// The threshold this model corresponds to: the cumulative activity index (%) of
+    /// the elements it keeps.
+    pub kept_percent: f64,
+    /// Elements it keeps (of every element ranked).
+    pub elements_kept: usize,
+    /// Its worst normalised RMS error on the outputs of interest (None: not run or not
+    /// comparable).
+    pub worst_nrms: Option<f64>,
+    /// Wall time of its run (s), one run: an indication, not a side-by-side timing.
+    pub wall_s: Option<f64>,
+}
+
+/// The threshold and element count of a model keeping all but `removed`.
+fn kept_share(ranking: &Ranking, removed: &[String]) -> (f64, usize) {
+    let gone: f64 = removed
+        .iter()
+        .filter_map(|e| ranking.get(e))
+        .map(|e| e.activity_index)
+        .sum();
+    (
+        (100.0 - gone).clamp(0.0, 100.0),
+        ranking.elements.len() - removed.len(),
+    )
 }
 
 /// One target's value in one model of the search.
@@ -73,17 +96,23 @@ struct Trial {
     measured: Vec<Measured>,
     note: String,
     removed: usize,
+    kept_percent: f64,
+    elements_kept: usize,
+    worst_nrms: Option<f64>,
+    wall_s: Option<f64>,
 }
 
 /// Fits the internal steps the regenerated `units` accept, runs and measures.
 fn try_units(
     scenario: &Scenario,
+    ranking: &Ranking,
     units: &[crate::regenerate::UnitReduction],
     targets: &[Target],
     settings: &RunSettings,
     full: &RunResult,
 ) -> Trial {
     let fmus = fmu_map(units);
+    let (kept_percent, elements_kept) = kept_share(ranking, &removed(units));
     let removed = removed(units).len();
     let run = crate::fit::fit_internal_steps(scenario, settings, &fmus).and_then(|fits| {
         evaluate(
@@ -94,7 +123,7 @@ fn try_units(
         )
     });
     match run {
-        Ok((ev, _)) => {
+        Ok((ev, run)) => {
             let (ok, measured) = measure_targets(targets, &ev.comparison);
             Trial {
                 ok,
@@ -105,6 +134,10 @@ fn try_units(
                     "a target is broken".into()
                 },
                 removed,
+                kept_percent,
+                elements_kept,
+                worst_nrms: ev.comparison.worst_nrms(),
+                wall_s: Some(run.wall_time),
             }
         }
         Err(err) => Trial {
@@ -115,6 +148,10 @@ fn try_units(
                 err.to_string().lines().next().unwrap_or("")
             ),
             removed,
+            kept_percent,
+            elements_kept,
+            worst_nrms: None,
+            wall_s: None,
         },
     }
 }
@@ -137,7 +174,7 @@ fn bisect(
         let mid = (lo + hi).div_ceil(2);
         let set: BTreeSet<String> = candidates[..mid].iter().cloned().collect();
         let units = regenerate_units(scenario, ranking, &set, None, scratch)?;
-        let t = try_units(scenario, &units, targets, settings, full);
+        let t = try_units(scenario, ranking, &units, targets, settings, full);
         steps.push(AutoStep {
             removed_count: t.removed,
             added: candidates[mid - 1].clone(),
@@ -149,6 +186,10 @@ fn bisect(
                 if t.note.is_empty() { "" } else { ": " },
                 t.note
             ),
+            kept_percent: t.kept_percent,
+            elements_kept: t.elements_kept,
+            worst_nrms: t.worst_nrms,
+            wall_s: t.wall_s,
         });
         if t.ok {
             lo = mid;
@@ -204,16 +245,21 @@ pub fn search(
                 .find(|(n, _)| n == element)
                 .map(|(_, m)| m.clone())
                 .unwrap_or_default();
+            let (kept_percent, elements_kept) = kept_share(ranking, &removed(&units));
             steps.push(AutoStep {
                 removed_count: accepted.len(),
                 added: element.clone(),
                 meets_targets: false,
                 measured: Vec::new(),
                 note: format!("kept: ill-posed without it ({why})"),
+                kept_percent,
+                elements_kept,
+                worst_nrms: None,
+                wall_s: None,
             });
             continue;
         }
-        let t = try_units(scenario, &units, targets, settings, full);
+        let t = try_units(scenario, ranking, &units, targets, settings, full);
         let ok = t.ok;
         steps.push(AutoStep {
             removed_count: trial.len(),
@@ -221,6 +267,10 @@ pub fn search(
             meets_targets: t.ok,
             measured: t.measured,
             note: t.note,
+            kept_percent: t.kept_percent,
+            elements_kept: t.elements_kept,
+            worst_nrms: t.worst_nrms,
+            wall_s: t.wall_s,
         });
         if !ok {
             break;

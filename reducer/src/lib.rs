@@ -13,6 +13,7 @@
 //! | run | [`run`] | scenario, [`RunSettings`] | a recorded `RunResult` |
 //! | ranking | [`ranking`] | scenario, run | [`Ranking`] |
 //! | selection | [`selection`], [`auto`] | ranking (+ targets) | [`Selection`] |
+//! | load-bearing check | [`loaded`] | scenario, run, selection | removed elements that carry load (kept with `keep_loaded`) |
 //! | regeneration | [`regenerate`] | scenario, ranking, selection | regenerated FMUs, `system.toml` |
 //! | evaluation | [`evaluation`] | scenario, regenerated FMUs, full run | accuracy, states, timing, step search |
 //! | report | [`report`] | everything above | [`ReduceReport`], `report.md`, `report.json`, figures |
@@ -32,6 +33,7 @@ pub mod dissipation;
 pub mod error;
 pub mod evaluation;
 pub mod fit;
+pub mod loaded;
 pub mod ranking;
 pub mod reduce;
 pub mod regenerate;

@@ -108,6 +108,14 @@ pub fn run_for_ranking(
     settings: &RunSettings,
     window: Option<Window>,
 ) -> Result<RunResult, SimulationError> {
+    let extra = ranking_variables(scenario, window);
+    run(scenario, settings, &extra, "full system")
+}
+
+/// What ranking the elements needs recorded besides the outputs of interest: with a
+/// window, every element's cumulative activity variable; for elements declared by effort
+/// and flow only, those two.
+pub fn ranking_variables(scenario: &Scenario, window: Option<Window>) -> Vec<String> {
     let elements = scenario.elements();
     let mut extra: Vec<String> = match window {
         Some(_) => elements
@@ -126,7 +134,7 @@ pub fn run_for_ranking(
             );
         }
     }
-    run(scenario, settings, &extra, "full system")
+    extra
 }
 
 /// An activity window `[t0, t1]` (s).

@@ -30,6 +30,7 @@ fn options(keep: f64) -> ReduceOptions {
         expected_kept: vec!["TwoMass\\K".into()],
         tune: None,
         preserve_dissipation: false,
+        keep_loaded: false,
     }
 }
 

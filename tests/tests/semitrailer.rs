@@ -122,6 +122,7 @@ fn reduce(remove: &[&str], name: &str) -> reducer::ReduceReport {
         expected_kept: Vec::new(),
         tune: None,
         preserve_dissipation: false,
+        keep_loaded: false,
     };
     let out = root().join("target/test-output").join(name);
     if out.exists() {

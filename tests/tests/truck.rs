@@ -86,6 +86,7 @@ fn reduction_with(set: Vec<(String, Value)>, name: &str) -> (reducer::ReduceRepo
             expected_kept: paper_kept(),
             tune: None,
             preserve_dissipation: false,
+            keep_loaded: false,
         };
         truck();
         let out = root().join("target/test-output").join(name);

@@ -136,6 +136,8 @@ pub fn reduce_report(r: &ReduceReport) -> String {
     if let Some(t) = &r.tuned {
         md.push_str(&tuned_section(t, &r.display_units));
     }
+    md.push_str(&loaded_section(r));
+    md.push_str(&super::curve::markdown(&r.accuracy_curve));
     md.push_str("\n## Removed elements\n\n");
     for u in &r.units {
         md.push_str(&format!(
@@ -222,6 +224,30 @@ pub fn reduce_report(r: &ReduceReport) -> String {
         "\nReduced system: `{}` (FMUs in `fmus/`).\n",
         r.reduced_system.display()
     ));
+    md
+}
+
+/// The removed elements that carry load or were never exercised (`crate::loaded`), each
+/// with why, and those `--keep-loaded` kept.
+fn loaded_section(r: &ReduceReport) -> String {
+    if r.loaded.is_empty() {
+        return String::new();
+    }
+    let mut md = format!(
+        "\n## Warning: low activity, but load-bearing or never exercised\n\nActivity ranks what an element does with power; these elements carry force at little power, or the scenario never exercised them (rule: a zero-effort removal whose peak generalized force is at least {:.0} % of the largest one kept on the same coordinate; or an effort that stayed 0 while an input of its unit never left 0).\n\n",
+        100.0 * crate::loaded::LOADED_FRACTION
+    );
+    for l in &r.loaded {
+        let what = if l.kept {
+            "kept (--keep-loaded)"
+        } else {
+            "**removed**"
+        };
+        md.push_str(&format!("- {what} {}\n", l.message));
+    }
+    if r.loaded.iter().any(|l| !l.kept) {
+        md.push_str("\n`proper reduce --keep-loaded` keeps them.\n");
+    }
     md
 }
 

@@ -1,8 +1,9 @@
 //! The last step: what a reduction found, as data ([`ReduceReport`], also written as
 //! `report.json`) and as files — `ranking.csv`, `activity.png`, `full-vs-reduced.png`
-//! ([`figures`]) and `report.md` ([`markdown`]). Displayed units (mph, rpm) appear only
+//! ([`figures`]), `accuracy-vs-threshold.png` ([`curve`]) and `report.md` ([`markdown`]). Displayed units (mph, rpm) appear only
 //! here; everything upstream is SI.
 
+pub mod curve;
 pub mod figures;
 pub mod markdown;
 
@@ -88,6 +89,12 @@ pub struct ReduceReport {
     /// The dissipation transfers and the accuracy without them
     /// (`--preserve-dissipation`).
     pub dissipation: Option<DissipationReport>,
+    /// Removed elements that carry load or that the scenario never exercised
+    /// ([`crate::loaded`]); with `kept`, kept by `--keep-loaded`.
+    pub loaded: Vec<crate::loaded::LoadedElement>,
+    /// Accuracy against threshold: the full model, each model the automatic search
+    /// tried, the reduction ([`curve`]).
+    pub accuracy_curve: Vec<curve::AccuracyPoint>,
 }
 
 /// What `--preserve-dissipation` did: each transfer, and the comparison of the reduced
@@ -185,6 +192,7 @@ pub fn write_reduce_report(
         "Full (black) vs reduced (red)",
         &out.join("full-vs-reduced.png"),
     )?;
+    curve::figure(&r.accuracy_curve, &out.join(curve::FIGURE))?;
     write_bytes(&out.join("report.json"), &json(r))?;
     write_bytes(
         &out.join("report.md"),

@@ -1,0 +1,291 @@
+//! Between selection and regeneration: the removed elements MORA's assumption (low
+//! activity = unimportant) does not cover. An element can carry force at little power —
+//! a held brake, stiction holding a vehicle still, a stop, a preload — or the scenario
+//! never exercised it (its driving input stayed zero). Ranked by activity it goes, and the
+//! reduced model then behaves differently (the truck creeps with the brake held). This
+//! step names such elements; `--keep-loaded` keeps them.
+//!
+//! The rule, on the full run, for each removed element of a unit whose FMU declares
+//! element efforts (`<var>.effort`, units on the SDK's energy layer) and its structure:
+//! - **loaded**: its removal drops its force (`removal = "zero-effort"`: rigid,
+//!   zero-flow and massless removals keep the force path as a constraint) and, on some
+//!   coordinate of its kinematic row, its peak generalized force `|coefficient| · max |e|`
+//!   is at least [`LOADED_FRACTION`] of the largest peak generalized force of what stays
+//!   on that coordinate (kept elements, power ports);
+//! - **never exercised**: its effort stayed exactly 0 over the run and one of its unit's
+//!   Real inputs never left 0.
+
+use std::collections::BTreeSet;
+
+use model_description::{Causality, EnergyAnnotation, Removal};
+use orchestrator::RunResult;
+use serde::Serialize;
+
+use crate::scenario::{Scenario, UnitInfo};
+
+/// A removed element is loaded when its peak generalized force on a coordinate is at
+/// least this fraction of the largest one that stays there. Why 10 %: the element's
+/// force is then a first-order part of that coordinate's force balance at its peak (a
+/// held brake against the drive torque is ~100 %), while the losses MORA rightly removes
+/// (bearings, rolling resistance next to traction) are a few percent; the accuracy
+/// targets users set are of the same order (2-5 % NRMS), so a force removed above 10 %
+/// can break them where the ranking scenario never shows it.
+pub const LOADED_FRACTION: f64 = 0.1;
+
+/// Why a removed element is reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoadReason {
+    /// It carries a large force next to what stays on its coordinate.
+    Loaded,
+    /// The scenario never exercised it (effort 0, an input that never left 0).
+    NeverExercised,
+}
+
+/// A removed element that carries load, or that the scenario never exercised.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoadedElement {
+    /// Element name.
+    pub element: String,
+    /// Unit name.
+    pub unit: String,
+    /// Why it is reported.
+    pub reason: LoadReason,
+    /// Its peak |effort| over the run (in `effort_unit`).
+    pub peak_effort: f64,
+    /// The effort's unit.
+    pub effort_unit: String,
+    /// The coordinate where it is largest against what stays there.
+    pub coordinate: Option<String>,
+    /// The largest contribution that stays on that coordinate (element or `port NAME`),
+    /// and its peak generalized force.
+    pub largest_kept: Option<(String, f64)>,
+    /// Its peak generalized force over the largest kept one (loaded elements).
+    pub ratio: Option<f64>,
+    /// Inputs of its unit that never left 0 (never-exercised elements).
+    pub zero_inputs: Vec<String>,
+    /// Kept in the reduced model (`--keep-loaded`).
+    pub kept: bool,
+    /// The sentence for the terminal and the report.
+    pub message: String,
+}
+
+/// The variables the check reads from the full run: each element's and each power
+/// port's effort, each Real input, of the units that declare element efforts.
+pub fn recorded(scenario: &Scenario) -> Vec<String> {
+    let mut out = Vec::new();
+    for u in &scenario.units {
+        let Some(energy) = checked(u) else { continue };
+        out.extend(
+            energy
+                .elements
+                .iter()
+                .filter_map(|e| e.effort.as_ref())
+                .chain(energy.ports.iter().map(|p| &p.effort))
+                .map(|v| format!("{}.{v}", u.name)),
+        );
+        out.extend(real_inputs(u).map(|v| format!("{}.{v}", u.name)));
+    }
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// The annotation of a unit the check covers: elements with both an activity and an
+/// effort variable, and the structure (kinematic rows).
+fn checked(u: &UnitInfo) -> Option<&EnergyAnnotation> {
+    let energy = u.energy()?;
+    let declares = energy
+        .elements
+        .iter()
+        .any(|e| e.activity.is_some() && e.effort.is_some());
+    (declares && energy.structure.is_some()).then_some(energy)
+}
+
+fn real_inputs(u: &UnitInfo) -> impl Iterator<Item = &str> {
+    u.description
+        .variables_by_causality(Causality::Input)
+        .into_iter()
+        .filter(|v| v.as_real().is_some())
+        .map(|v| v.name.as_str())
+}
+
+fn peak(result: &RunResult, name: &str) -> Option<f64> {
+    let s = result.series(name)?;
+    Some(s.iter().fold(0.0f64, |m, v| m.max(v.abs())))
+}
+
+/// `coordinate -> |coefficient|` of the first kinematic row in `rows` (`c:k c:k;...`,
+/// a leading `~` marking a modulated row, given at its start value).
+fn first_row(rows: &str) -> Vec<(usize, f64)> {
+    let row = rows.split(';').next().unwrap_or("").trim();
+    let row = row.strip_prefix('~').unwrap_or(row);
+    row.split_whitespace()
+        .filter_map(|t| {
+            let (c, k) = t.split_once(':')?;
+            Some((c.parse().ok()?, k.parse::<f64>().ok()?.abs()))
+        })
+        .filter(|(_, k)| *k > 0.0)
+        .collect()
+}
+
+/// The removed elements (`removed`) that carry load or were never exercised, in the
+/// scenario's unit order, from the full run (which recorded [`recorded`]).
+pub fn check(
+    scenario: &Scenario,
+    full: &RunResult,
+    removed: &BTreeSet<String>,
+) -> Vec<LoadedElement> {
+    let mut found = Vec::new();
+    for u in &scenario.units {
+        let Some(energy) = checked(u) else { continue };
+        let Some(structure) = &energy.structure else {
+            continue;
+        };
+        let coordinate_name = |c: usize| {
+            structure
+                .coordinates
+                .get(c)
+                .cloned()
+                .unwrap_or_else(|| format!("#{c}"))
+        };
+        // Per contribution: (name, removed, zero-effort removal, peak |e|, row).
+        struct Part<'a> {
+            name: String,
+            removed: bool,
+            zero_effort: bool,
+            peak: f64,
+            unit: &'a str,
+            row: Vec<(usize, f64)>,
+        }
+        let mut parts = Vec::new();
+        for e in &energy.elements {
+            let (Some(effort), Some(law)) = (
+                &e.effort,
+                structure.laws.iter().find(|l| l.element == e.name),
+            ) else {
+                continue;
+            };
+            let Some(p) = peak(full, &format!("{}.{effort}", u.name)) else {
+                continue;
+            };
+            parts.push(Part {
+                name: e.name.clone(),
+                removed: removed.contains(&e.name),
+                zero_effort: e.removal == Removal::ZeroEffort,
+                peak: p,
+                unit: u.description.real_unit(effort).unwrap_or(""),
+                row: first_row(&law.rows),
+            });
+        }
+        for (port, row) in energy.ports.iter().zip(&structure.port_rows) {
+            if let Some(p) = peak(full, &format!("{}.{}", u.name, port.effort)) {
+                parts.push(Part {
+                    name: format!("port {}", port.name),
+                    removed: false,
+                    zero_effort: false,
+                    peak: p,
+                    unit: "",
+                    row: first_row(&row.row),
+                });
+            }
+        }
+        let zero_inputs: Vec<String> = real_inputs(u)
+            .filter(|v| {
+                full.series(&format!("{}.{v}", u.name))
+                    .is_some_and(|s| !s.is_empty() && s.iter().all(|x| *x == 0.0))
+            })
+            .map(|v| format!("{}.{v}", u.name))
+            .collect();
+        for r in parts.iter().filter(|p| p.removed) {
+            let base = LoadedElement {
+                element: r.name.clone(),
+                unit: u.name.clone(),
+                reason: LoadReason::Loaded,
+                peak_effort: r.peak,
+                effort_unit: r.unit.to_string(),
+                coordinate: None,
+                largest_kept: None,
+                ratio: None,
+                zero_inputs: Vec::new(),
+                kept: false,
+                message: String::new(),
+            };
+            if r.peak == 0.0 && !zero_inputs.is_empty() {
+                found.push(LoadedElement {
+                    reason: LoadReason::NeverExercised,
+                    message: format!(
+                        "{}: low activity, but the scenario never exercised it (its effort stayed 0; {} never left 0), so its activity says nothing about it",
+                        r.name,
+                        zero_inputs.join(", ")
+                    ),
+                    zero_inputs: zero_inputs.clone(),
+                    ..base
+                });
+                continue;
+            }
+            if !r.zero_effort || r.peak == 0.0 {
+                continue;
+            }
+            // The coordinate where the element matters most against what stays there.
+            let mut worst: Option<(f64, usize, &str, f64)> = None;
+            for &(c, k) in &r.row {
+                let force = k * r.peak;
+                let kept = parts
+                    .iter()
+                    .filter(|p| !p.removed)
+                    .filter_map(|p| {
+                        let (_, kp) = p.row.iter().find(|(pc, _)| *pc == c)?;
+                        Some((p.name.as_str(), kp * p.peak))
+                    })
+                    .max_by(|a, b| a.1.total_cmp(&b.1));
+                let Some((name, kept_force)) = kept else {
+                    continue;
+                };
+                let ratio = if kept_force > 0.0 {
+                    force / kept_force
+                } else {
+                    f64::INFINITY
+                };
+                if worst.is_none_or(|w| ratio > w.0) {
+                    worst = Some((ratio, c, name, kept_force));
+                }
+            }
+            if let Some((ratio, c, name, kept_force)) = worst
+                && ratio >= LOADED_FRACTION
+            {
+                let unit = if r.unit.is_empty() {
+                    String::new()
+                } else {
+                    format!(" {}", r.unit)
+                };
+                found.push(LoadedElement {
+                    coordinate: Some(coordinate_name(c)),
+                    largest_kept: Some((name.to_string(), kept_force)),
+                    ratio: Some(ratio),
+                    message: format!(
+                        "{}: low activity, but it carries load: peak effort {:.4e}{unit}, {:.0} % of the largest peak force kept on coordinate {} ({name}); without it the reduced model can move where the full one is held",
+                        r.name,
+                        r.peak,
+                        100.0 * ratio.min(1e6),
+                        coordinate_name(c)
+                    ),
+                    ..base
+                });
+            }
+        }
+    }
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_row;
+
+    #[test]
+    fn a_rows_first_row_gives_each_coordinates_absolute_coefficient() {
+        assert_eq!(first_row("3:1 5:-0.5;2:1"), vec![(3, 1.0), (5, 0.5)]);
+        assert_eq!(first_row("~4:-0.515"), vec![(4, 0.515)]);
+        assert_eq!(first_row(""), Vec::<(usize, f64)>::new());
+    }
+}
