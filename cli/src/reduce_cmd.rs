@@ -620,7 +620,10 @@ fn loaded_warnings(report: &reducer::ReduceReport, out: &std::path::Path) -> Res
         outln!(err, "{l}");
     }
     if report.loaded.iter().any(|l| !l.kept) {
-        outln!(err, "  (proper reduce --keep-loaded keeps them; see report.md)");
+        outln!(
+            err,
+            "  (proper reduce --keep-loaded keeps them; see report.md)"
+        );
     }
     eprint!("{err}");
     let marker = out.join(output::MARKER_FILE);

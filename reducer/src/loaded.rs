@@ -11,9 +11,13 @@
 //!   zero-flow and massless removals keep the force path as a constraint) and, on some
 //!   coordinate of its kinematic row, its peak generalized force `|coefficient| · max |e|`
 //!   is at least [`LOADED_FRACTION`] of the largest peak generalized force of what stays
-//!   on that coordinate (kept elements, power ports);
+//!   on that coordinate (kept elements, power ports, and removed elements whose force
+//!   stays as a constraint force: a rigid compliance still transmits its torque);
 //! - **never exercised**: its effort stayed exactly 0 over the run and one of its unit's
-//!   Real inputs never left 0.
+//!   Real inputs never left 0 (not for inertias: their effort variable carries no force).
+//!
+//! The peaks come from the recorded samples (the output interval), and only the first
+//! kinematic row of an element is read (the one its `<var>.effort` belongs to).
 
 use std::collections::BTreeSet;
 
@@ -149,11 +153,16 @@ pub fn check(
                 .cloned()
                 .unwrap_or_else(|| format!("#{c}"))
         };
-        // Per contribution: (name, removed, zero-effort removal, peak |e|, row).
+        // Each element and port acting on the unit's coordinates.
         struct Part<'a> {
             name: String,
             removed: bool,
+            /// Its force stays in the reduced model: kept, a port, or removed as a
+            /// constraint (rigid, zero-flow: the effort read is the constraint force).
+            stays: bool,
             zero_effort: bool,
+            /// An inertia: its effort variable carries no force (0), so it says nothing.
+            inertia: bool,
             peak: f64,
             unit: &'a str,
             row: Vec<(usize, f64)>,
@@ -169,10 +178,13 @@ pub fn check(
             let Some(p) = peak(full, &format!("{}.{effort}", u.name)) else {
                 continue;
             };
+            let is_removed = removed.contains(&e.name);
             parts.push(Part {
                 name: e.name.clone(),
-                removed: removed.contains(&e.name),
+                removed: is_removed,
+                stays: !is_removed || matches!(e.removal, Removal::Rigid | Removal::ZeroFlow),
                 zero_effort: e.removal == Removal::ZeroEffort,
+                inertia: law.law == "inertia",
                 peak: p,
                 unit: u.description.real_unit(effort).unwrap_or(""),
                 row: first_row(&law.rows),
@@ -183,7 +195,9 @@ pub fn check(
                 parts.push(Part {
                     name: format!("port {}", port.name),
                     removed: false,
+                    stays: true,
                     zero_effort: false,
+                    inertia: false,
                     peak: p,
                     unit: "",
                     row: first_row(&row.row),
@@ -211,7 +225,7 @@ pub fn check(
                 kept: false,
                 message: String::new(),
             };
-            if r.peak == 0.0 && !zero_inputs.is_empty() {
+            if r.peak == 0.0 && !r.inertia && !zero_inputs.is_empty() {
                 found.push(LoadedElement {
                     reason: LoadReason::NeverExercised,
                     message: format!(
@@ -233,7 +247,7 @@ pub fn check(
                 let force = k * r.peak;
                 let kept = parts
                     .iter()
-                    .filter(|p| !p.removed)
+                    .filter(|p| p.stays && p.name != r.name)
                     .filter_map(|p| {
                         let (_, kp) = p.row.iter().find(|(pc, _)| *pc == c)?;
                         Some((p.name.as_str(), kp * p.peak))

@@ -361,7 +361,8 @@ impl Flow<'_> {
             let sf = search(&o.settings, &none, &stateless_full)?;
             match search(&reduced.base, &reduced.fmus, &stateless_reduced) {
                 Ok(sr) => {
-                    let a = settings_at_step(scenario, &o.settings, sf.step, &none, &stateless_full);
+                    let a =
+                        settings_at_step(scenario, &o.settings, sf.step, &none, &stateless_full);
                     let b = settings_at_step(
                         scenario,
                         &reduced.base,

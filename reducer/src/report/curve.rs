@@ -57,7 +57,10 @@ pub fn points(
         worst_nrms: Some(0.0),
         speedup: Some(1.0),
     }];
-    for s in steps.iter().filter(|s| s.worst_nrms.is_some() || s.wall_s.is_some()) {
+    for s in steps
+        .iter()
+        .filter(|s| s.worst_nrms.is_some() || s.wall_s.is_some())
+    {
         out.push(AccuracyPoint {
             model: "search".into(),
             threshold_percent: s.kept_percent,
@@ -166,7 +169,11 @@ pub fn figure(points: &[AccuracyPoint], path: &Path) -> Result<(), ReportError> 
                 "reduced" => RED,
                 _ => BLUE,
             };
-            Circle::new((*t, *v), if *model == "search" { 4 } else { 6 }, colour.filled())
+            Circle::new(
+                (*t, *v),
+                if *model == "search" { 4 } else { 6 },
+                colour.filled(),
+            )
         };
         if log {
             let mut chart = builder
