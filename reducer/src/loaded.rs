@@ -303,3 +303,129 @@ mod tests {
         assert_eq!(first_row(""), Vec::<(usize, f64)>::new());
     }
 }
+
+#[cfg(test)]
+mod rule_tests {
+    use std::collections::BTreeSet;
+
+    use model_description::ModelDescription;
+    use orchestrator::RunResult;
+
+    use super::{LoadReason, check, recorded};
+    use crate::scenario::{Scenario, UnitInfo};
+
+    /// One wheel coordinate: a kept inertia, a brake and a bearing loss removed (zero
+    /// effort), a shaft compliance removed as rigid (its torque stays as a constraint
+    /// force), an idle damper that never moved, and a port.
+    const XML: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="U" guid="{0}">
+  <CoSimulation modelIdentifier="U"/>
+  <VendorAnnotations>
+    <Tool name="proper">
+      <Energy version="1">
+        <Element name="U\J" kind="inertia" domain="rotational" power="J.P" activity="J.activity" effort="J.effort" flow="J.flow" removal="massless" removeParameter="J.removed"/>
+        <Element name="U\B_brake" kind="resistance" domain="rotational" power="B_brake.P" activity="B_brake.activity" effort="B_brake.effort" flow="B_brake.flow" removal="zero-effort" removeParameter="B_brake.removed"/>
+        <Element name="U\B_loss" kind="resistance" domain="rotational" power="B_loss.P" activity="B_loss.activity" effort="B_loss.effort" flow="B_loss.flow" removal="zero-effort" removeParameter="B_loss.removed"/>
+        <Element name="U\C" kind="compliance" domain="rotational" power="C.P" activity="C.activity" effort="C.effort" flow="C.flow" removal="rigid" removeParameter="C.removed"/>
+        <Element name="U\B_idle" kind="resistance" domain="rotational" power="B_idle.P" activity="B_idle.activity" effort="B_idle.effort" flow="B_idle.flow" removal="zero-effort" removeParameter="B_idle.removed"/>
+        <Port name="shaft" domain="rotational" effort="tau" flow="w" input="effort"/>
+        <Structure>
+          <Coordinate name="wheel speed"/>
+          <Coordinate name="hub speed"/>
+          <Law element="U\J" law="inertia" value="1.0" rows="0:1"/>
+          <Law element="U\B_brake" law="model" rows="0:1"/>
+          <Law element="U\B_loss" law="model" rows="0:1"/>
+          <Law element="U\C" law="spring" value="1000.0" rows="1:1 0:-1"/>
+          <Law element="U\B_idle" law="damper" value="1.0" rows="1:1"/>
+          <PortRow port="shaft" row="1:1"/>
+        </Structure>
+      </Energy>
+    </Tool>
+  </VendorAnnotations>
+  <ModelVariables>
+    <ScalarVariable name="brake" valueReference="0" causality="input" variability="continuous"><Real start="0.0"/></ScalarVariable>
+    <ScalarVariable name="tau" valueReference="1" causality="input" variability="continuous"><Real start="0.0"/></ScalarVariable>
+    <ScalarVariable name="B_brake.effort" valueReference="2" causality="local" variability="continuous"><Real unit="N.m"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure/>
+</fmiModelDescription>"#;
+
+    fn scenario() -> Scenario {
+        Scenario {
+            path: "system.toml".into(),
+            spec: Default::default(),
+            base_dir: ".".into(),
+            units: vec![UnitInfo {
+                name: "U".into(),
+                fmu: "U.fmu".into(),
+                description: ModelDescription::from_xml(XML).unwrap(),
+            }],
+            declared: Vec::new(),
+        }
+    }
+
+    fn run(series: &[(&str, [f64; 3])]) -> RunResult {
+        RunResult {
+            names: series.iter().map(|(n, _)| n.to_string()).collect(),
+            columns: series.iter().map(|(_, v)| v.to_vec()).collect(),
+            time: vec![0.0, 1.0, 2.0],
+            final_time: 2.0,
+            ..RunResult::default()
+        }
+    }
+
+    #[test]
+    fn a_removed_force_large_next_to_what_stays_is_loaded_and_an_idle_one_never_exercised() {
+        let sc = scenario();
+        let vars = recorded(&sc);
+        for v in ["U.B_brake.effort", "U.C.effort", "U.tau", "U.brake"] {
+            assert!(vars.iter().any(|x| x == v), "{v} recorded: {vars:?}");
+        }
+        let full = run(&[
+            ("U.J.effort", [0.0, 0.0, 0.0]),
+            // The brake holds 100 N.m at rest; the removed rigid shaft carries 500 N.m
+            // onto the wheel (it stays as a constraint force): 20 %, loaded.
+            ("U.B_brake.effort", [0.0, -100.0, 0.0]),
+            ("U.C.effort", [0.0, 500.0, 200.0]),
+            // A bearing loss of 10 N.m: 2 %, not loaded.
+            ("U.B_loss.effort", [1.0, 10.0, 5.0]),
+            ("U.B_idle.effort", [0.0, 0.0, 0.0]),
+            ("U.tau", [0.0, 500.0, 200.0]),
+            ("U.brake", [0.0, 0.0, 0.0]),
+        ]);
+        let removed: BTreeSet<String> = ["U\\B_brake", "U\\B_loss", "U\\C", "U\\B_idle"]
+            .into_iter()
+            .map(String::from)
+            .collect();
+        let found = check(&sc, &full, &removed);
+        let names: Vec<&str> = found.iter().map(|l| l.element.as_str()).collect();
+        assert_eq!(names, ["U\\B_brake", "U\\B_idle"], "{found:#?}");
+        let brake = &found[0];
+        assert_eq!(brake.reason, LoadReason::Loaded);
+        assert!((brake.ratio.unwrap() - 0.2).abs() < 1e-12, "{brake:?}");
+        assert_eq!(brake.largest_kept.as_ref().unwrap().0, "U\\C");
+        assert_eq!(brake.coordinate.as_deref(), Some("wheel speed"));
+        assert!(
+            brake.message.contains("peak effort 1.0000e2 N.m, 20 %"),
+            "{}",
+            brake.message
+        );
+        let idle = &found[1];
+        assert_eq!(idle.reason, LoadReason::NeverExercised);
+        assert_eq!(idle.zero_inputs, ["U.brake"]);
+        assert!(
+            idle.message.contains("U.brake never left 0"),
+            "{}",
+            idle.message
+        );
+
+        // The same run with the brake input used: the idle damper is no longer reported
+        // (the input left zero), the brake still is.
+        let mut used = full.clone();
+        let b = used.names.iter().position(|n| n == "U.brake").unwrap();
+        used.columns[b] = vec![0.0, 0.3, 0.0];
+        let found = check(&sc, &used, &removed);
+        assert_eq!(found.len(), 1, "{found:#?}");
+        assert_eq!(found[0].element, "U\\B_brake");
+    }
+}
