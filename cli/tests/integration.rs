@@ -11,6 +11,7 @@ mod help_examples;
 mod isolation;
 mod pythonfmu;
 mod reduce;
+mod reducer_pitfalls;
 mod ssp;
 mod ssp_verbs;
 mod third_party;
