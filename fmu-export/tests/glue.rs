@@ -469,8 +469,9 @@ fn every_single_bit_flip_of_a_serialized_state_is_refused() {
 }
 
 /// The serialized form of a Probe state made here, field by field as the glue writes it
-/// (magic, identifier, NUL, postcard of {model, clock {base, step, count}, start_time,
-/// initialized}, CRC-32), so tests can hand the glue states a bit flip cannot make.
+/// (magic, identifier, NUL, GUID, NUL, postcard of {model, clock {base, step, count},
+/// start_time, initialized}, CRC-32), so tests can hand the glue states a bit flip cannot
+/// make.
 fn craft(model: &Probe, time: f64) -> Vec<u8> {
     #[derive(Serialize)]
     struct Snapshot<'a> {
@@ -485,7 +486,9 @@ fn craft(model: &Probe, time: f64) -> Vec<u8> {
         start_time: 0.0,
         initialized: true,
     };
-    let mut bytes = b"properS2Probe\0".to_vec();
+    let mut bytes = b"properS3Probe\0".to_vec();
+    bytes.extend(fmu_export::guid_of::<Probe>().as_bytes());
+    bytes.push(0);
     bytes.extend(postcard::to_allocvec(&snapshot).unwrap());
     bytes.extend([0; 4]);
     rechecksum(&mut bytes);
@@ -572,8 +575,58 @@ fn the_models_validate_state_hook_can_refuse_a_restored_state() {
 #[test]
 fn a_state_of_the_previous_format_is_refused_with_a_clear_reason() {
     let a = H::initialized();
-    let mut bytes = serialized_state(&a);
-    bytes[..8].copy_from_slice(b"properS1");
+    let bytes = serialized_state(&a);
     let b = H::initialized();
-    assert_eq!(b.deserialize(&bytes).0, ERR);
+    for old in [b"properS1", b"properS2"] {
+        let mut bytes = bytes.clone();
+        bytes[..8].copy_from_slice(old);
+        assert_eq!(b.deserialize(&bytes).0, ERR);
+    }
+}
+
+/// An instance of a regenerated build of the Probe: the same binary with a
+/// `resources/proper-baked.txt` that names another GUID and bakes a parameter (what
+/// `proper reduce` writes), instantiated through a `file://` resource URI.
+fn regenerated(dir: &std::path::Path, guid: &str) -> H {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(
+        dir.join("proper-baked.txt"),
+        format!("guid = {guid}\ngain = 2\n"),
+    )
+    .unwrap();
+    let uri = format!("file://{}", dir.display());
+    let h = H::with_resources(&uri, guid);
+    assert_eq!(h.setup(0.0, None), OK);
+    assert_eq!(h.enter(), OK);
+    assert_eq!(h.exit(), OK);
+    h
+}
+
+/// Issue 27: the regenerated Drivetrain's state (another GUID) loaded into the full one
+/// and turned it into the reduced one. FMI 2.0 section 2.1.8: an FMU state belongs to
+/// the FMU that made it; the serialized form carries the GUID and a state of another
+/// build (same binary and identifier, other GUID) is refused, either way round, while
+/// each build still restores its own.
+#[test]
+fn a_state_serialized_by_another_build_of_the_fmu_is_refused() {
+    let dir = std::env::temp_dir().join(format!("glue-guid-{}", std::process::id()));
+    let full = H::initialized();
+    let reduced = regenerated(&dir, "{00000000-0000-5000-8000-000000000001}");
+    let from_full = serialized_state(&full);
+    let from_reduced = serialized_state(&reduced);
+    assert_eq!(reduced.deserialize(&from_full).0, ERR, "full -> regenerated");
+    assert_eq!(full.deserialize(&from_reduced).0, ERR, "regenerated -> full");
+    for (h, own) in [(&full, &from_full), (&reduced, &from_reduced)] {
+        let (status, mut s) = h.deserialize(own);
+        assert_eq!(status, OK, "its own state is accepted");
+        assert_eq!(h.set_state(s), OK);
+        assert_eq!(h.free_state(&mut s), OK);
+    }
+    // A second instance of the same build accepts it too.
+    let other = H::initialized();
+    let (status, mut s) = other.deserialize(&from_full);
+    assert_eq!(status, OK);
+    assert_eq!(other.free_state(&mut s), OK);
+    drop(reduced);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,7 +1,7 @@
 //! FMU states: fmi2Get/Set/FreeFMUstate (a boxed snapshot of model and clock, owned by
 //! the instance; the handle is its address, compared and never followed, so a foreign or
-//! freed pointer is refused) and their serialized form (magic + model identifier +
-//! postcard).
+//! freed pointer is refused) and their serialized form (magic + model identifier + GUID
+//! + postcard + CRC-32: a state is restored only into the FMU, GUID and all, that wrote it).
 
 use fmi2_sys::*;
 
@@ -20,8 +20,9 @@ pub(super) struct Snapshot<M> {
     pub(super) initialized: bool,
 }
 
-/// Format tag of a serialized state (`properS2`: with checksum; `properS1` had none).
-pub(super) const SNAPSHOT_MAGIC: &[u8; 8] = b"properS2";
+/// Format tag of a serialized state (`properS3`: with the GUID; `properS2` had a checksum
+/// but no GUID, `properS1` neither).
+pub(super) const SNAPSHOT_MAGIC: &[u8; 8] = b"properS3";
 
 /// The handle of a snapshot: its address (the host only passes it back).
 fn handle<M>(s: &Snapshot<M>) -> fmi2FMUstate {
@@ -156,11 +157,18 @@ pub unsafe fn free_fmu_state<M: FmuModel>(
     })
 }
 
-/// Serialized form: `SNAPSHOT_MAGIC`, the model identifier, a NUL, the postcard encoding
-/// of the snapshot, and the CRC-32 of everything before it (4 bytes, little endian).
-pub(super) fn serialize_snapshot<M: FmuModel>(s: &Snapshot<M>) -> Result<Vec<u8>, String> {
+/// Serialized form: `SNAPSHOT_MAGIC`, the model identifier, a NUL, the GUID of the FMU
+/// that wrote it (`guid`: a regenerated FMU shares the binary and the identifier but not
+/// the GUID), a NUL, the postcard encoding of the snapshot, and the CRC-32 of everything
+/// before it (4 bytes, little endian).
+pub(super) fn serialize_snapshot<M: FmuModel>(
+    s: &Snapshot<M>,
+    guid: &str,
+) -> Result<Vec<u8>, String> {
     let mut bytes = SNAPSHOT_MAGIC.to_vec();
     bytes.extend_from_slice(M::INFO.model_identifier.as_bytes());
+    bytes.push(0);
+    bytes.extend_from_slice(guid.as_bytes());
     bytes.push(0);
     let mut bytes = postcard::to_extend(s, bytes)
         .map_err(|e| format!("cannot serialize the FMU state: {e}"))?;
@@ -169,16 +177,26 @@ pub(super) fn serialize_snapshot<M: FmuModel>(s: &Snapshot<M>) -> Result<Vec<u8>
     Ok(bytes)
 }
 
-/// Reads a serialized snapshot: header, checksum, exactly one snapshot and no trailing
-/// bytes. The values are checked by [`Instance::check_restored`].
-pub(super) fn deserialize_snapshot<M: FmuModel>(bytes: &[u8]) -> Result<Snapshot<M>, String> {
+/// Reads a serialized snapshot: header, checksum, the GUID (`guid`, the reading FMU's:
+/// FMI 2.0 section 2.1.8, a state belongs to the FMU that serialized it), exactly one
+/// snapshot and no trailing bytes. The values are checked by [`Instance::check_restored`].
+pub(super) fn deserialize_snapshot<M: FmuModel>(
+    bytes: &[u8],
+    guid: &str,
+) -> Result<Snapshot<M>, String> {
     let id = M::INFO.model_identifier.as_bytes();
     let header_len = SNAPSHOT_MAGIC.len() + id.len() + 1;
     let magic = bytes.get(..SNAPSHOT_MAGIC.len());
-    if magic == Some(b"properS1".as_slice()) {
-        return Err(
-            "the serialized state was written by an older version of this FMU (format properS1, without a checksum); serialize it again".into(),
-        );
+    for (old, lacks) in [
+        (b"properS1", "without a checksum"),
+        (b"properS2", "without the GUID of the FMU that wrote it"),
+    ] {
+        if magic == Some(old.as_slice()) {
+            return Err(format!(
+                "the serialized state was written by an older version of this FMU (format {}, {lacks}); serialize it again",
+                String::from_utf8_lossy(old)
+            ));
+        }
     }
     if bytes.len() < header_len + 4
         || magic != Some(SNAPSHOT_MAGIC.as_slice())
@@ -199,7 +217,18 @@ pub(super) fn deserialize_snapshot<M: FmuModel>(bytes: &[u8]) -> Result<Snapshot
             bytes.len()
         ));
     }
-    let (snapshot, rest) = postcard::take_from_bytes(&body[header_len..])
+    let after_header = &body[header_len..];
+    let Some(end) = after_header.iter().position(|&b| b == 0) else {
+        return Err("the serialized state is corrupt: no GUID".into());
+    };
+    let written_by = String::from_utf8_lossy(&after_header[..end]);
+    if written_by != guid {
+        return Err(format!(
+            "the serialized state was written by another build of {} (GUID {written_by}), not by this FMU (GUID {guid}): a state can only be restored into the FMU that serialized it (FMI 2.0 section 2.1.8)",
+            M::INFO.model_identifier
+        ));
+    }
+    let (snapshot, rest) = postcard::take_from_bytes(&after_header[end + 1..])
         .map_err(|e| format!("the serialized state is corrupt: {e}"))?;
     if !rest.is_empty() {
         return Err(format!(
@@ -275,7 +304,7 @@ pub unsafe fn serialized_fmu_state_size<M: FmuModel>(
                 Ok(i) => i,
                 Err(s) => return s,
             };
-            match serialize_snapshot::<M>(&inst.snapshots[i]) {
+            match serialize_snapshot::<M>(&inst.snapshots[i], &inst.guid) {
                 Ok(bytes) => {
                     *size = bytes.len();
                     fmi2Status::fmi2OK
@@ -311,7 +340,7 @@ pub unsafe fn serialize_fmu_state<M: FmuModel>(
                 Ok(i) => i,
                 Err(s) => return s,
             };
-            let bytes = match serialize_snapshot::<M>(&inst.snapshots[i]) {
+            let bytes = match serialize_snapshot::<M>(&inst.snapshots[i], &inst.guid) {
                 Ok(b) => b,
                 Err(m) => return inst.fail(fmi2Status::fmi2Error, &m),
             };
@@ -364,7 +393,7 @@ pub unsafe fn deserialize_fmu_state<M: FmuModel>(
                     "fmi2DeSerializeFMUstate: buffer or FMUstate pointer is null",
                 );
             };
-            let snapshot = match deserialize_snapshot::<M>(bytes) {
+            let snapshot = match deserialize_snapshot::<M>(bytes, &inst.guid) {
                 Ok(s) => s,
                 Err(m) => {
                     return inst.fail(
@@ -380,4 +409,64 @@ pub unsafe fn deserialize_fmu_state<M: FmuModel>(
             inst.store_snapshot(slot, snapshot, "fmi2DeSerializeFMUstate")
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Declarations, InstanceContext, ModelError, ModelInfo};
+
+    #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+    struct Tiny(f64);
+
+    impl FmuModel for Tiny {
+        const INFO: ModelInfo = ModelInfo {
+            model_name: "Tiny",
+            model_identifier: "Tiny",
+            description: "",
+            author: "",
+            version: "1",
+            start_time: 0.0,
+            stop_time: 1.0,
+            step_size: 0.1,
+        };
+        fn declare(_: &mut Declarations<Self>) {}
+        fn instantiate(_: &InstanceContext) -> Result<Self, ModelError> {
+            Ok(Tiny(0.0))
+        }
+        fn do_step(&mut self, _: f64, _: f64) -> Result<(), ModelError> {
+            Ok(())
+        }
+    }
+
+    fn snapshot() -> Snapshot<Tiny> {
+        Snapshot {
+            model: Tiny(1.5),
+            clock: Clock::at(2.0),
+            start_time: 0.0,
+            initialized: true,
+        }
+    }
+
+    /// FMI 2.0 section 2.1.8: a serialized state belongs to its FMU. The one build reads
+    /// its own state back; another build of the same binary (a regenerated FMU, other
+    /// GUID) refuses it, naming both GUIDs.
+    #[test]
+    fn a_serialized_state_names_its_guid_and_another_build_refuses_it() {
+        let (full, reduced) = ("{full-guid}", "{reduced-guid}");
+        let bytes = serialize_snapshot(&snapshot(), full).unwrap();
+        let back = deserialize_snapshot::<Tiny>(&bytes, full).unwrap();
+        assert_eq!(back.model.0, 1.5);
+        let e = deserialize_snapshot::<Tiny>(&bytes, reduced).err().unwrap();
+        assert!(
+            e.contains("another build of Tiny (GUID {full-guid})")
+                && e.contains("this FMU (GUID {reduced-guid})")
+                && e.contains("2.1.8"),
+            "{e}"
+        );
+        let mut old = bytes.clone();
+        old[..8].copy_from_slice(b"properS2");
+        let e = deserialize_snapshot::<Tiny>(&old, full).err().unwrap();
+        assert!(e.contains("format properS2, without the GUID"), "{e}");
+    }
 }

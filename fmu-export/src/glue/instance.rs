@@ -30,6 +30,9 @@ pub struct Instance<M: FmuModel> {
     pub(super) vars: Vec<Variable<M>>,
     /// Index into `vars` of each value reference, per base type.
     pub(super) by_vr: [Vec<usize>; 4],
+    /// The GUID this instance was instantiated with (its description's, or a regenerated
+    /// FMU's from the baked-parameter file): serialized states carry and check it.
+    pub(super) guid: String,
     pub(super) clock: Clock,
     pub(super) start_time: f64,
     /// The stop time of fmi2SetupExperiment, if defined: no step may end after it.

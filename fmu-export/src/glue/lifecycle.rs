@@ -120,6 +120,7 @@ pub unsafe fn instantiate<M: FmuModel>(
             baked,
             vars,
             by_vr,
+            guid: expected_guid,
             clock: Clock::at(0.0),
             start_time: 0.0,
             stop_time: None,

@@ -78,6 +78,34 @@ impl<M: FmuModel> Host<M> {
         }
     }
 
+    /// An instance in state Instantiated with a `file://` resource location and `guid`.
+    pub fn with_resources(uri: &str, guid: &str) -> Self {
+        let callbacks = callbacks();
+        let (name, guid, uri) = (
+            CString::new("probe").unwrap(),
+            CString::new(guid).unwrap(),
+            CString::new(uri).unwrap(),
+        );
+        // SAFETY: NUL-terminated strings and a callback struct that outlive the call.
+        let c = unsafe {
+            glue::instantiate::<M>(
+                name.as_ptr(),
+                fmi2Type::fmi2CoSimulation as c_int,
+                guid.as_ptr(),
+                uri.as_ptr(),
+                &*callbacks,
+                0,
+                0,
+            )
+        };
+        assert!(!c.is_null(), "instantiate failed");
+        Host {
+            c,
+            _callbacks: callbacks,
+            _model: std::marker::PhantomData,
+        }
+    }
+
     /// An instance after setup (start 0, no stop time), enter and exit initialization.
     pub fn initialized() -> Self {
         let h = Self::new();
