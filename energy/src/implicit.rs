@@ -113,6 +113,13 @@ const B_HAT: [f64; 4] = [
 const ERROR_ORDER: f64 = 3.0;
 /// Accepted steps after which the Jacobian is recomputed even without a rejection.
 pub const JACOBIAN_MAX_AGE: u32 = 20;
+/// Most internal steps (accepted and rejected) one communication step may take, so one
+/// `fmi2DoStep` cannot hang its host (a synchronous step cannot be cancelled): a step that
+/// needs more at `max_internal_step` is refused before any work, and the step-size
+/// controller may not go below `h_comm / MAX_INTERNAL_STEPS`. 10^5: an energy unit's
+/// internal step costs up to ~90 µs (the semitrailer Vehicle), so one call stays within
+/// seconds; a host that needs a longer interval splits it into several steps.
+pub const MAX_INTERNAL_STEPS: u64 = 100_000;
 /// Largest and smallest factor of one step-size change, and the safety factor.
 const GROW: f64 = 5.0;
 const SHRINK: f64 = 0.2;
@@ -212,9 +219,20 @@ impl Simulation {
         if self.implicit.len() != self.x.len() {
             return Err("the implicit scheme's buffers do not fit the state".into());
         }
+        let least = h_comm / self.tolerances.max_step;
+        if !(least <= MAX_INTERNAL_STEPS as f64 * (1.0 + 1e-9)) {
+            return Err(format!(
+                "a communication step of {h_comm:e} s needs at least {least:.3e} internal steps of max_internal_step = {:e} s; one step may take at most {MAX_INTERNAL_STEPS} (raise max_internal_step, or split the interval into several steps)",
+                self.tolerances.max_step
+            ));
+        }
         let t_end = self.time + h_comm;
         // A remainder below this is not a step of its own (rounding of t + h).
         let eps = 1e-12 * t_end.abs().max(h_comm);
+        // The controller's smallest step: below it the step would need more internal steps
+        // than one communication step may take, or would not move t.
+        let min_step = (h_comm / MAX_INTERNAL_STEPS as f64).max(1e-14 * t_end.abs().max(1.0));
+        let mut budget = MAX_INTERNAL_STEPS;
         while t_end - self.time > eps {
             let t = self.time;
             let own_at = self.layout.massive.len() + self.layout.compliance_states.len();
@@ -257,7 +275,7 @@ impl Simulation {
                 }
                 self.implicit.f0.copy_from_slice(&self.eval.dx);
                 self.stage_sums(0.5, &mut source);
-                self.attempt_until_accepted(model, t, t_end, eps)?
+                self.attempt_until_accepted(model, (t, t_end), (eps, min_step), &mut budget)?
             };
             self.implicit.last_h = h;
             self.finish_step(model, t, h, source, true)?;
@@ -278,19 +296,26 @@ impl Simulation {
         self.eval.evaluate(&self.layout, model, t, &self.xs, want)
     }
 
-    /// Takes one accepted step from `(t, x0)` (`f0` the derivative there), retrying
-    /// with smaller steps while the error test fails; `x` then holds the new state.
-    /// Returns the step's length.
+    /// Takes one accepted step from `(t, x0)` (`f0` the derivative there) towards
+    /// `t_end`, retrying with smaller steps while the error test fails; `x` then holds the
+    /// new state. Returns the step's length. Each attempt spends one of `budget`; no step
+    /// is tried shorter than `min_step`.
     fn attempt_until_accepted<M: EnergyModel + ?Sized>(
         &mut self,
         model: &mut M,
-        t: f64,
-        t_end: f64,
-        eps: f64,
+        (t, t_end): (f64, f64),
+        (eps, min_step): (f64, f64),
+        budget: &mut u64,
     ) -> Result<f64, String> {
         let fail = |e: EvalError, t: f64| format!("at t = {t} s: {e}");
-        let min_step = 1e-14 * t.abs().max(1.0);
         loop {
+            if *budget == 0 {
+                return Err(format!(
+                    "at t = {t} s: the implicit scheme took {MAX_INTERNAL_STEPS} internal steps in one communication step without reaching its end at {t_end} s (rtol = {}, atol = {}): the equations are too stiff or too fast for these tolerances",
+                    self.tolerances.rtol, self.tolerances.atol
+                ));
+            }
+            *budget -= 1;
             if self.implicit.h <= 0.0 {
                 self.implicit.h = self.internal_step;
             }

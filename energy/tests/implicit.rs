@@ -301,3 +301,62 @@ fn bad_tolerances_are_refused_with_the_parameter_named() {
     };
     assert!(bad.check().unwrap_err().contains("max_internal_step"));
 }
+
+/// Issue 27: `max_internal_step = 1e-300` never returned from one step and 1e-9 took 91 s
+/// for one 0.01 s step. A communication step that needs more than
+/// `MAX_INTERNAL_STEPS` internal steps at `max_internal_step` is refused before any work
+/// (time and state unchanged), naming both numbers; one within the bound runs.
+#[test]
+fn a_step_needing_more_internal_steps_than_the_bound_is_refused_before_any_work() {
+    use energy::implicit::MAX_INTERNAL_STEPS;
+    let mut model = Decays {
+        pairs: vec![(1.0, 1.0, 1.0)],
+    };
+    for max_step in [1e-300, 1e-9, 0.01 / MAX_INTERNAL_STEPS as f64 / 1.01] {
+        let tol = Tolerances {
+            max_step,
+            ..Tolerances::default()
+        };
+        let mut sim = implicit(&model, 2, tol, 1e-3);
+        let started = std::time::Instant::now();
+        let e = sim.step(&mut model, 0.01).unwrap_err();
+        assert!(started.elapsed().as_secs_f64() < 0.5, "{max_step:e}: at once");
+        assert!(
+            e.contains(&format!("max_internal_step = {max_step:e} s"))
+                && e.contains(&format!("at most {MAX_INTERNAL_STEPS}")),
+            "{e}"
+        );
+        assert_eq!((sim.time, sim.velocity(0)), (0.0, 1.0), "nothing computed");
+    }
+    let tol = Tolerances {
+        max_step: 0.01 / 1000.0,
+        ..Tolerances::default()
+    };
+    let mut sim = implicit(&model, 2, tol, 1e-3);
+    sim.step(&mut model, 0.01).unwrap();
+    assert!((sim.velocity(0) - (-0.01f64).exp()).abs() < 1e-6);
+}
+
+/// The step-size controller does not go below `h_comm / MAX_INTERNAL_STEPS`: tolerances
+/// the stiff mode could only meet at ~1e-8 s steps (10^8 of them in a 1 s step, where
+/// the floor was 1e-14 s) end the step at once with a message, not after hours.
+#[test]
+fn the_controller_stops_at_its_smallest_step_instead_of_crawling() {
+    let mut model = Decays {
+        pairs: vec![(1.0, 1e4, 1.0)],
+    };
+    let tol = Tolerances {
+        rtol: 1e-12,
+        atol: 1e-300,
+        max_step: 1.0,
+    };
+    let mut sim = implicit(&model, 2, tol, 1e-3);
+    let started = std::time::Instant::now();
+    let e = sim.step(&mut model, 1.0).unwrap_err();
+    assert!(
+        started.elapsed().as_secs_f64() < 5.0,
+        "{:?}",
+        started.elapsed()
+    );
+    assert!(e.contains("cannot be integrated here"), "{e}");
+}

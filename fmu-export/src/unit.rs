@@ -147,6 +147,10 @@ impl<M: UnitModel> Unit<M> {
 
 impl<M: UnitModel> FmuModel for Unit<M> {
     const INFO: ModelInfo = M::INFO;
+    /// The implicit scheme's bound for the fixed-step schemes too: an energy unit's
+    /// internal step is the costly kind (~90 µs for the semitrailer Vehicle, whose
+    /// `fmi2DoStep(h = 1000)` at 1 ms would otherwise block for ~90 s).
+    const MAX_SUBSTEPS: u64 = energy::implicit::MAX_INTERNAL_STEPS;
 
     fn declare(v: &mut Declarations<Self>) {
         M::declare(v);
