@@ -134,7 +134,7 @@ pub unsafe fn do_step<M: FmuModel>(
         if let Err(m) = inst.check_step(current_communication_point, h) {
             return inst.fail(fmi2Status::fmi2Error, &format!("fmi2DoStep: {m}"));
         }
-        match inst.model.do_step(now, h) {
+        match inst.model.do_step(now, inst.model_step(now, h)) {
             Ok(()) => {
                 if let Some(bad) = inst.first_non_finite_output() {
                     let message = format!(
@@ -160,7 +160,38 @@ pub unsafe fn do_step<M: FmuModel>(
     })
 }
 
+/// The step a model with internal step `dt` takes for the host's `h` from `now`: `h`
+/// itself, unless it misses a whole number of internal steps by more than the model's
+/// check allows (1e-9 of the step, [`energy::substeps`]) but by no more than the rounding
+/// of the time: then that whole number of internal steps. A host that hands the
+/// difference of two communication points as `communicationStepSize` (FMI 2.0 section
+/// 4.2.2) hands the time's rounding with it: 1.6e-12 s at t = 8192 s, already 1.6e-9 of
+/// a 1 ms step, and more at larger times.
+pub(super) fn whole_step(now: f64, h: f64, dt: f64) -> f64 {
+    if !(dt > 0.0 && h > 0.0) {
+        return h;
+    }
+    let n = (h / dt).round();
+    let whole = n * dt;
+    let error = (h - whole).abs();
+    let slack = 16.0 * f64::EPSILON * (now.abs() + h);
+    if n >= 1.0 && error > 1e-9 * whole && error <= slack {
+        whole
+    } else {
+        h
+    }
+}
+
 impl<M: FmuModel> Instance<M> {
+    /// The step the model takes for the host's step `h` from `now` ([`whole_step`] of the
+    /// model's `internal_step`, if it declares one).
+    fn model_step(&self, now: f64, h: f64) -> f64 {
+        match self.internal_step {
+            Some(i) => whole_step(now, h, self.real_value(i)),
+            None => h,
+        }
+    }
+
     /// Why `fmi2DoStep(t, h)` may not run now, if it may not (the message without the
     /// function name).
     fn check_step(&self, t: f64, h: f64) -> Result<(), String> {
@@ -302,4 +333,53 @@ pub unsafe fn get_boolean_status<M: FmuModel>(
         *value = fmi2False;
         fmi2Status::fmi2OK
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The clock counts `base + n h`: at 2^13 s and 2^17 s, after thousands of equal
+    /// steps, it is exactly the host's `t0 + n h` (no drift from adding steps up).
+    #[test]
+    fn the_clock_at_large_times_is_start_plus_n_h() {
+        for t0 in [8192.0 - 1.0, 131072.0 - 1.0] {
+            let h = 1e-3;
+            let mut clock = Clock::at(t0);
+            for n in 1..=3000u64 {
+                clock.advance(h);
+                assert_eq!(clock.now(), t0 + n as f64 * h, "t0 = {t0}, n = {n}");
+            }
+        }
+    }
+
+    /// FMI 2.0 section 4.2.2: a host that hands the difference of two communication
+    /// points as `communicationStepSize` hands the time's rounding with it (at 8192 s the
+    /// 1 ms step arrives as 9.999999983847374e-4 s, which the models' whole-multiple check
+    /// refuses): the model gets the whole internal steps. A step that really is no whole
+    /// multiple, or that any check already accepts, is passed on as it came.
+    #[test]
+    fn a_step_off_a_whole_multiple_by_the_rounding_of_the_time_is_whole() {
+        let dt = 1e-3;
+        assert!(energy::substeps(9.999999983847374e-4, dt).is_err(), "the probe's step");
+        assert_eq!(whole_step(8192.005, 9.999999983847374e-4, dt), dt);
+        for t0 in [8192.0, 16384.0, 131072.0, 1e6] {
+            for n in [1.0, 10.0] {
+                let mut refused = 0;
+                for k in 0..200 {
+                    let t = t0 + k as f64 * n * dt;
+                    let h = (t0 + (k + 1) as f64 * n * dt) - t;
+                    refused += usize::from(energy::substeps(h, dt).is_err());
+                    let whole = whole_step(t, h, dt);
+                    assert_eq!(energy::substeps(whole, dt), Ok(n as usize), "from {t}: {h:e}");
+                }
+                assert!(refused > 0 || n > 1.0, "from {t0} some steps are refused as they come");
+            }
+        }
+        assert_eq!(whole_step(0.0, 1.5e-3, dt), 1.5e-3, "not a multiple");
+        assert_eq!(whole_step(8192.0, 1.5e-3, dt), 1.5e-3, "not a multiple");
+        assert_eq!(whole_step(0.0, 0.1 + 0.2, 0.1), 0.1 + 0.2, "accepted as it is");
+        assert_eq!(whole_step(8192.0, 1e-3 + 1e-9, dt), 1e-3 + 1e-9, "beyond rounding");
+        assert_eq!(whole_step(0.0, 1e-3, 0.0), 1e-3, "no internal step");
+    }
 }
