@@ -77,6 +77,72 @@ fn a_terminating_unit_between_steps_records_its_partial_step() {
     assert!((r.series("S.y").unwrap().last().unwrap() - 9.2).abs() < 1e-12);
 }
 
+/// A stopper stepping every 20 base steps of 0.01 s beside a clock (y = its time) and a
+/// gain fed by the stopper.
+const MULTI_RATE_END: &str = r#"
+[experiment]
+stop_time = 20
+step = 0.01
+[[units]]
+name = "S"
+fmu = "stopper@END"
+step_multiple = MULTIPLE
+[[units]]
+name = "C"
+fmu = "clock"
+[[units]]
+name = "G"
+fmu = "gain"
+[[connections]]
+from = "S.y"
+to = "G.u"
+"#;
+
+/// Issue 27: a multi-rate unit that ends the simulation (FMI 2.0 section 4.2.3) during
+/// its long step is ahead of the others; the last row was labelled with its time but
+/// held the others' values from the start of its step (truck + Reference Stair at
+/// step_multiple 200: the 9.0 s row a copy of the 8.8 s row). The others now step on to
+/// the time it ended at (or the last base step before it), and the last row holds every
+/// unit's values at the row's time.
+#[test]
+fn a_multi_rate_unit_that_ends_the_run_lets_the_others_reach_its_time() {
+    // (end, step_multiple, time of the last row): 8.9 in the step 8.8 -> 9.0; 8.5 in
+    // 8 -> 9; 8.905 between base steps: the rows end at 8.9, where every unit is.
+    for (end, multiple, last) in [(8.9, 20, 8.9), (8.5, 100, 8.5), (8.905, 20, 8.9)] {
+        for alg in ["gauss-seidel", "jacobi"] {
+            let text = MULTI_RATE_END
+                .replace("END", &end.to_string())
+                .replace("MULTIPLE", &multiple.to_string())
+                .replace("step = 0.01", &format!("step = 0.01\nalgorithm = \"{alg}\""));
+            let mut sys = build(&text).unwrap();
+            let r = sys.run(RunOptions::default()).expect("an end, not a failure");
+            let case = format!("{alg}, stopper@{end}, step_multiple = {multiple}");
+            let RunStatus::Terminated { unit, time } = &r.status else {
+                panic!("{case}: status {:?}", r.status)
+            };
+            assert_eq!(unit, "S", "{case}");
+            assert!((time - last).abs() < 1e-9, "{case}: ended at {time}");
+            let t = *r.time.last().unwrap();
+            assert!((t - last).abs() < 1e-9, "{case}: last row at {t}");
+            assert!((r.final_time - last).abs() < 1e-9, "{case}: {}", r.final_time);
+            let clock = *r.series("C.y").unwrap().last().unwrap();
+            assert!(
+                (clock - t).abs() < 1e-9,
+                "{case}: the clock's value in the row at {t} is {clock}"
+            );
+            let s = *r.series("S.y").unwrap().last().unwrap();
+            assert!((s - end).abs() < 1e-12, "{case}: the stopper ended at {s}");
+            let g = *r.series("G.y").unwrap().last().unwrap();
+            assert!((g - end).abs() < 1e-12, "{case}: the gain saw {g}");
+            assert_eq!(
+                r.time.iter().filter(|x| (**x - t).abs() < 1e-9).count(),
+                1,
+                "{case}: one last row"
+            );
+        }
+    }
+}
+
 #[test]
 fn an_interrupted_run_keeps_what_was_computed() {
     let mut sys = build(

@@ -67,6 +67,7 @@ impl System {
                 })?;
                 rt.do_step_ns = 0;
                 rt.steps = 0;
+                rt.ended = None;
             }
             self.bonds.reset();
         }
@@ -105,7 +106,7 @@ impl System {
         }
         let algorithm = options.algorithm.unwrap_or(ex.algorithm);
         let variable = ex.variable_step.clone();
-        let n_fixed = ((stop - start) / h - 1e-9).ceil().max(1.0) as u64;
+        let n_fixed = super::step_control::fixed_step_count(start, stop, h);
         let (rows, bond_rows, cadence) = match &variable {
             None => (
                 (n_fixed as f64 * h / interval).ceil() as usize + 2,

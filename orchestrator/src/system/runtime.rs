@@ -109,6 +109,12 @@ pub(crate) struct UnitRt {
     /// Steps in the current base step (multi-rate).
     pub active: bool,
     pub h_now: f64,
+    /// Where the current base step ends (set for multi-rate units only).
+    pub base_end: f64,
+    /// A multi-rate unit ended the simulation (FMI 2.0 fmi2Terminated) at this time, ahead
+    /// of the others: they step on to it before the run ends, so that every row holds
+    /// every unit's values at its time.
+    pub ended: Option<f64>,
     pub pending: Option<UnitError>,
     pub do_step_ns: u128,
     pub steps: u64,
@@ -145,6 +151,8 @@ impl UnitRt {
             sides: Vec::new(),
             active: true,
             h_now: 0.0,
+            base_end: 0.0,
+            ended: None,
             pending: None,
             do_step_ns: 0,
             steps: 0,
@@ -269,20 +277,28 @@ impl UnitRt {
     pub fn step_outcome(&mut self, index: usize, t: f64) -> Result<(), Halt> {
         match self.pending.take() {
             None => Ok(()),
-            Some(e) => Err(self.step_failed(index, t, e)),
+            Some(e) => self.step_failed(index, t, e),
         }
     }
 
+    /// A multi-rate unit that ended past the end of the base step is not the end yet
+    /// (`ended`; its outputs at its last successful time are read as after any step):
+    /// the others have that far to go ([`Network::prepare_step`] ends the run there).
     #[cold]
     #[inline(never)]
-    fn step_failed(&mut self, index: usize, t: f64, e: UnitError) -> Halt {
+    fn step_failed(&mut self, index: usize, t: f64, e: UnitError) -> Result<(), Halt> {
         if e.kind == FailureKind::Discard
             && let Some(time) = self.unit.terminated()
         {
             let time = if time.is_finite() { time } else { t };
-            return Halt::Terminated { unit: index, time };
+            if self.step_multiple > 1 && time > self.base_end + slack(time, self.base_end - t)
+            {
+                self.ended = Some(time);
+                return Ok(());
+            }
+            return Err(Halt::Terminated { unit: index, time });
         }
-        Halt::Failed(self.failure(t, "doStep", e))
+        Err(Halt::Failed(self.failure(t, "doStep", e)))
     }
 
     #[cold]
@@ -297,6 +313,11 @@ impl UnitRt {
             error,
         }
     }
+}
+
+/// Two times this close to `t` are the same point for a step of `h` (rounding).
+fn slack(t: f64, h: f64) -> f64 {
+    1e-9 * h.abs() + super::step_control::time_slack(t)
 }
 
 /// The units and the connections between them, in stepping order.
@@ -342,8 +363,11 @@ impl Network {
     }
 
     /// Marks which units step in base step `base_index` and over how long (multi-rate).
-    pub fn prepare_step(&mut self, base_index: u64, t: f64, h: f64, stop: f64) {
-        for rt in &mut self.units {
+    /// A multi-rate unit that ended the simulation does not step again; when this step
+    /// would pass the time it ended at, the run ends here, at `t`, the last time every
+    /// unit reached: that unit is returned and nothing is stepped.
+    pub fn prepare_step(&mut self, base_index: u64, t: f64, h: f64, stop: f64) -> Option<usize> {
+        for (index, rt) in self.units.iter_mut().enumerate() {
             // A failure left by a step that was rolled back is not this step's.
             rt.pending = None;
             // (No division for the usual single-rate unit: it costs more than the rest.)
@@ -351,11 +375,27 @@ impl Network {
                 rt.active = true;
                 rt.h_now = h;
             } else {
+                if let Some(end) = rt.ended {
+                    rt.active = false;
+                    if t + h > end + slack(end, h) {
+                        return Some(index);
+                    }
+                    continue;
+                }
+                rt.base_end = t + h;
                 let k = u64::from(rt.step_multiple);
                 rt.active = base_index.is_multiple_of(k);
-                rt.h_now = (h * k as f64).min(stop - t);
+                // Its nominal step unless the stop time comes sooner (by more than the
+                // rounding of the times): the same bits every step (see `run_fixed`).
+                let h_unit = h * k as f64;
+                rt.h_now = if stop - t < h_unit {
+                    super::step_control::step_to(t, stop, h_unit)
+                } else {
+                    h_unit
+                };
             }
         }
+        None
     }
 
     /// Saves every unit's state (and the exchange buffers) for a rollback.

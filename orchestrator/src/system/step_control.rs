@@ -13,6 +13,32 @@ use super::bonds::BondBook;
 use super::recorder::Recorder;
 use super::runtime::{Halt, Network};
 
+/// How far apart two times near `t` may be and still be the same communication point: a
+/// few units in the last place of `t`. At t = 8192 s one ulp is 1.8e-12 s, already 1.8e-9
+/// of a 1 ms step, so a difference of two communication points is never compared with a
+/// step size without this allowance.
+pub(crate) fn time_slack(t: f64) -> f64 {
+    16.0 * f64::EPSILON * t.abs()
+}
+
+/// Base steps of `h` from `start` to `stop`: a remainder within rounding of the times
+/// (1e-9 of the step, or [`time_slack`] at large times) is no extra step.
+pub(crate) fn fixed_step_count(start: f64, stop: f64, h: f64) -> u64 {
+    let slack = 1e-9 * h + time_slack(start.abs().max(stop.abs()));
+    ((stop - start - slack) / h).ceil().max(1.0) as u64
+}
+
+/// The step from `t` to `stop`, the nominal `h` when it is `h` up to rounding of the times
+/// (so that every step but a genuinely shorter last one hands the unit the same step).
+pub(crate) fn step_to(t: f64, stop: f64, h: f64) -> f64 {
+    let left = stop - t;
+    if (left - h).abs() <= 1e-9 * h + time_slack(stop) {
+        h
+    } else {
+        left
+    }
+}
+
 /// Called now and then with (time, stop time).
 pub(crate) type Progress = Option<Box<dyn FnMut(f64, f64) + Send>>;
 
@@ -74,7 +100,11 @@ impl Stepping<'_, '_> {
 
     /// Steps every active unit once from `t` (one base step of length `h`).
     fn macro_step(&mut self, t: f64, base_index: u64, h: f64) -> Result<(), Halt> {
-        self.net.prepare_step(base_index, t, h, self.stop);
+        if let Some(unit) = self.net.prepare_step(base_index, t, h, self.stop) {
+            // A multi-rate unit ended the simulation ahead of the others, and they have
+            // now reached its time: the run ends at `t`, where every unit is.
+            return Err(Halt::Terminated { unit, time: t });
+        }
         self.bonds.begin_step();
         self.algorithm.step(self.net, self.bonds, t)?;
         self.bonds.end_step(h);
@@ -82,17 +112,23 @@ impl Stepping<'_, '_> {
     }
 
     /// `n` steps of the base step (the last one ends exactly at the stop time).
+    ///
+    /// FMI 2.0 section 4.2.2 (fmi2DoStep): the step is from `currentCommunicationPoint`
+    /// over `communicationStepSize`. Both are computed, never accumulated: the point as
+    /// `start + k h` (as the units' own clocks count it) and the size as the nominal `h`,
+    /// the same bits every step. The difference of two points would carry the rounding
+    /// of the time (1.6e-12 s at 8192 s) into the step, which a unit checking that its
+    /// step is a whole multiple of its internal step refuses.
     pub fn run_fixed(&mut self, n: u64, progress: &mut Progress) -> Result<(), Halt> {
         let progress_every = (n / 200).max(1);
         let mut until_progress = progress_every;
         for k in 0..n {
             let t = self.start + k as f64 * self.h;
-            let t_next = if k + 1 == n {
-                self.stop
+            let (t_next, h) = if k + 1 == n {
+                (self.stop, step_to(t, self.stop, self.h))
             } else {
-                self.start + (k + 1) as f64 * self.h
+                (self.start + (k + 1) as f64 * self.h, self.h)
             };
-            let h = t_next - t;
             self.macro_step(t, k, h)?;
             self.accepted(t_next, h, k + 1 == n)?;
             if let Some(p) = progress.as_mut() {
@@ -155,18 +191,22 @@ impl Stepping<'_, '_> {
                 h
             };
             // With a quantum, time is counted in whole quanta so every step is an exact
-            // multiple (no drift from adding steps up).
-            let (h_step, quanta_next) = match vs.quantum {
+            // multiple (no drift from adding steps up), and the step handed on is the
+            // whole quanta it holds, not the difference of two times (which carries their
+            // rounding, see `run_fixed`).
+            let (h_step, quanta_next, last) = match vs.quantum {
                 Some(q) => {
-                    let next = quanta + ((h_step / q).round().max(1.0) as u64);
+                    let whole = (h_step / q).round().max(1.0) as u64;
+                    let next = quanta + whole;
                     let t_next = start + next as f64 * q;
                     if t_next >= stop - 0.5 * q {
-                        (left, next)
+                        let left_q = ((left / q).round().max(1.0)) * q;
+                        (step_to(t, stop, left_q), next, true)
                     } else {
-                        (t_next - t, next)
+                        (whole as f64 * q, next, false)
                     }
                 }
-                None => (h_step, 0),
+                None => (h_step, 0, h_step == left),
             };
             if rollback {
                 self.net.save_all(t)?;
@@ -203,12 +243,15 @@ impl Stepping<'_, '_> {
                 continue;
             }
             index += 1;
+            // The last step ends at the stop time itself (t + h_step may miss it by the
+            // rounding of t, more than any fixed tolerance at large times).
             t = match vs.quantum {
-                Some(q) if t + h_step < stop => start + quanta_next as f64 * q,
-                _ => t + h_step,
+                _ if last => stop,
+                Some(q) => start + quanta_next as f64 * q,
+                None => t + h_step,
             };
             quanta = quanta_next;
-            self.accepted(t, h_step, t >= stop - 1e-12)?;
+            self.accepted(t, h_step, last)?;
             err_prev = err.max(1e-10);
             h = (h_step * factor).clamp(vs.min_step, vs.max_step);
             if let Some(p) = progress.as_mut()
@@ -289,6 +332,17 @@ mod tests {
         interrupt: Option<&AtomicBool>,
         adapt: impl FnOnce(&mut Network),
     ) -> (Result<(), Halt>, StepStats, Vec<String>) {
+        drive_from(algorithm, (0.0, stop, h), vs, interrupt, adapt)
+    }
+
+    /// [`drive_with`] from `start`.
+    fn drive_from(
+        algorithm: &mut Scripted,
+        (start, stop, h): (f64, f64, f64),
+        vs: Option<&VariableStepSpec>,
+        interrupt: Option<&AtomicBool>,
+        adapt: impl FnOnce(&mut Network),
+    ) -> (Result<(), Halt>, StepStats, Vec<String>) {
         let mut net = chain(2, &Calls::default(), |_| None);
         adapt(&mut net);
         let mut bonds = bond_between_0_and_1(&mut net, [1.0, -1.0]);
@@ -299,7 +353,7 @@ mod tests {
             bond_rows: 0,
         };
         let mut recorder = Recorder::new(&[], 1, plan, None);
-        let mut stats = StepStats::new(0.0);
+        let mut stats = StepStats::new(start);
         let mut warnings = Vec::new();
         let mut stepping = Stepping {
             net: &mut net,
@@ -307,12 +361,12 @@ mod tests {
             algorithm,
             recorder: &mut recorder,
             stats: &mut stats,
-            start: 0.0,
+            start,
             stop,
             h,
             interrupt,
         };
-        let n = ((stop / h) - 1e-9).ceil() as u64;
+        let n = fixed_step_count(start, stop, h);
         let outcome = match vs {
             None => stepping.run_fixed(n, &mut None),
             Some(vs) => stepping.run_variable(vs, &mut None, &mut warnings),
@@ -350,6 +404,64 @@ mod tests {
         assert_eq!(starts, [0.0, 0.3, 0.6, 0.3 * 3.0]);
         assert_eq!(a.steps[3].1, 1.0 - 0.3 * 3.0, "the last step is shortened");
         assert_eq!((stats.steps, stats.t), (4, 1.0));
+    }
+
+    /// FMI 2.0 section 4.2.2: every fmi2DoStep gets `currentCommunicationPoint` =
+    /// start + k h and `communicationStepSize` = h with the same bits, also where one ulp
+    /// of the time is 1e-9 of the step (2^13 s and 2^17 s at 1 ms), and across a power
+    /// of two; the run takes exactly the steps that fit (none of a rounding remainder).
+    #[test]
+    fn at_large_times_every_step_is_the_nominal_step_from_start_plus_k_h() {
+        for (start, stop) in [
+            (8192.0 - 0.025, 8192.025),
+            (16384.0, 16384.05),
+            (131072.0 - 0.02, 131072.02),
+        ] {
+            let h = 1e-3;
+            let mut a = Scripted::new(|_| 0.0);
+            let (outcome, stats, _) = drive_from(&mut a, (start, stop, h), None, None, |_| {});
+            outcome.unwrap();
+            let n = ((stop - start) / h).round() as usize;
+            assert_eq!(a.steps.len(), n, "from {start}: no extra step of a remainder");
+            for (k, &(t, step)) in a.steps.iter().enumerate() {
+                assert_eq!(t, start + k as f64 * h, "from {start}, step {k}");
+                assert_eq!(step.to_bits(), h.to_bits(), "from {start}, step {k}: {step:e}");
+            }
+            assert_eq!(stats.t, stop);
+        }
+    }
+
+    /// A unit at step_multiple 5 gets 5 h, the same bits, up to the stop time at 2^13 s.
+    #[test]
+    fn a_multi_rate_unit_gets_its_nominal_step_at_large_times() {
+        let mut a = Scripted::new(|_| 0.0);
+        let (start, stop, h) = (8192.0 - 0.01, 8192.01, 1e-3);
+        let (outcome, _, _) = drive_from(&mut a, (start, stop, h), None, None, |net| {
+            net.units[0].step_multiple = 5;
+        });
+        outcome.unwrap();
+        let steps: Vec<f64> = a.steps.iter().step_by(5).map(|s| s.1).collect();
+        assert_eq!(steps.len(), 4);
+        for s in steps {
+            assert_eq!(s.to_bits(), (5.0 * h).to_bits(), "{s:e}");
+        }
+    }
+
+    /// With a quantum the step handed on is whole quanta also at large times (not the
+    /// difference of two times).
+    #[test]
+    fn with_a_quantum_at_large_times_every_step_is_whole_quanta() {
+        let mut a = Scripted::new(|h| 30.0 * h * h);
+        let q = 1e-3;
+        let (start, stop) = (131072.0, 131072.5);
+        let (outcome, stats, _) =
+            drive_from(&mut a, (start, stop, 7e-3), Some(&spec(q, 0.1, Some(q))), None, |_| {});
+        outcome.unwrap();
+        for &(_, h) in &a.steps {
+            let n = (h / q).round();
+            assert_eq!(h.to_bits(), (n * q).to_bits(), "{h:e} is not {n} quanta");
+        }
+        assert_eq!(stats.t, stop);
     }
 
     #[test]
