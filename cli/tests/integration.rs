@@ -9,6 +9,7 @@ mod fmpy;
 mod hardening;
 mod help_examples;
 mod isolation;
+mod long_runs;
 mod pythonfmu;
 mod reduce;
 mod ssp;

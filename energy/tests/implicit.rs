@@ -320,7 +320,10 @@ fn a_step_needing_more_internal_steps_than_the_bound_is_refused_before_any_work(
         let mut sim = implicit(&model, 2, tol, 1e-3);
         let started = std::time::Instant::now();
         let e = sim.step(&mut model, 0.01).unwrap_err();
-        assert!(started.elapsed().as_secs_f64() < 0.5, "{max_step:e}: at once");
+        assert!(
+            started.elapsed().as_secs_f64() < 0.5,
+            "{max_step:e}: at once"
+        );
         assert!(
             e.contains(&format!("max_internal_step = {max_step:e} s"))
                 && e.contains(&format!("at most {MAX_INTERNAL_STEPS}")),

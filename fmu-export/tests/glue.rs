@@ -614,8 +614,16 @@ fn a_state_serialized_by_another_build_of_the_fmu_is_refused() {
     let reduced = regenerated(&dir, "{00000000-0000-5000-8000-000000000001}");
     let from_full = serialized_state(&full);
     let from_reduced = serialized_state(&reduced);
-    assert_eq!(reduced.deserialize(&from_full).0, ERR, "full -> regenerated");
-    assert_eq!(full.deserialize(&from_reduced).0, ERR, "regenerated -> full");
+    assert_eq!(
+        reduced.deserialize(&from_full).0,
+        ERR,
+        "full -> regenerated"
+    );
+    assert_eq!(
+        full.deserialize(&from_reduced).0,
+        ERR,
+        "regenerated -> full"
+    );
     for (h, own) in [(&full, &from_full), (&reduced, &from_reduced)] {
         let (status, mut s) = h.deserialize(own);
         assert_eq!(status, OK, "its own state is accepted");

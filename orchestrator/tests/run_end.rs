@@ -113,9 +113,14 @@ fn a_multi_rate_unit_that_ends_the_run_lets_the_others_reach_its_time() {
             let text = MULTI_RATE_END
                 .replace("END", &end.to_string())
                 .replace("MULTIPLE", &multiple.to_string())
-                .replace("step = 0.01", &format!("step = 0.01\nalgorithm = \"{alg}\""));
+                .replace(
+                    "step = 0.01",
+                    &format!("step = 0.01\nalgorithm = \"{alg}\""),
+                );
             let mut sys = build(&text).unwrap();
-            let r = sys.run(RunOptions::default()).expect("an end, not a failure");
+            let r = sys
+                .run(RunOptions::default())
+                .expect("an end, not a failure");
             let case = format!("{alg}, stopper@{end}, step_multiple = {multiple}");
             let RunStatus::Terminated { unit, time } = &r.status else {
                 panic!("{case}: status {:?}", r.status)
@@ -124,7 +129,11 @@ fn a_multi_rate_unit_that_ends_the_run_lets_the_others_reach_its_time() {
             assert!((time - last).abs() < 1e-9, "{case}: ended at {time}");
             let t = *r.time.last().unwrap();
             assert!((t - last).abs() < 1e-9, "{case}: last row at {t}");
-            assert!((r.final_time - last).abs() < 1e-9, "{case}: {}", r.final_time);
+            assert!(
+                (r.final_time - last).abs() < 1e-9,
+                "{case}: {}",
+                r.final_time
+            );
             let clock = *r.series("C.y").unwrap().last().unwrap();
             assert!(
                 (clock - t).abs() < 1e-9,

@@ -361,7 +361,10 @@ mod tests {
     #[test]
     fn a_step_off_a_whole_multiple_by_the_rounding_of_the_time_is_whole() {
         let dt = 1e-3;
-        assert!(energy::substeps(9.999999983847374e-4, dt).is_err(), "the probe's step");
+        assert!(
+            energy::substeps(9.999999983847374e-4, dt).is_err(),
+            "the probe's step"
+        );
         assert_eq!(whole_step(8192.005, 9.999999983847374e-4, dt), dt);
         for t0 in [8192.0, 16384.0, 131072.0, 1e6] {
             for n in [1.0, 10.0] {
@@ -371,15 +374,30 @@ mod tests {
                     let h = (t0 + (k + 1) as f64 * n * dt) - t;
                     refused += usize::from(energy::substeps(h, dt).is_err());
                     let whole = whole_step(t, h, dt);
-                    assert_eq!(energy::substeps(whole, dt), Ok(n as usize), "from {t}: {h:e}");
+                    assert_eq!(
+                        energy::substeps(whole, dt),
+                        Ok(n as usize),
+                        "from {t}: {h:e}"
+                    );
                 }
-                assert!(refused > 0 || n > 1.0, "from {t0} some steps are refused as they come");
+                assert!(
+                    refused > 0 || n > 1.0,
+                    "from {t0} some steps are refused as they come"
+                );
             }
         }
         assert_eq!(whole_step(0.0, 1.5e-3, dt), 1.5e-3, "not a multiple");
         assert_eq!(whole_step(8192.0, 1.5e-3, dt), 1.5e-3, "not a multiple");
-        assert_eq!(whole_step(0.0, 0.1 + 0.2, 0.1), 0.1 + 0.2, "accepted as it is");
-        assert_eq!(whole_step(8192.0, 1e-3 + 1e-9, dt), 1e-3 + 1e-9, "beyond rounding");
+        assert_eq!(
+            whole_step(0.0, 0.1 + 0.2, 0.1),
+            0.1 + 0.2,
+            "accepted as it is"
+        );
+        assert_eq!(
+            whole_step(8192.0, 1e-3 + 1e-9, dt),
+            1e-3 + 1e-9,
+            "beyond rounding"
+        );
         assert_eq!(whole_step(0.0, 1e-3, 0.0), 1e-3, "no internal step");
     }
 }

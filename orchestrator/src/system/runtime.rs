@@ -291,8 +291,7 @@ impl UnitRt {
             && let Some(time) = self.unit.terminated()
         {
             let time = if time.is_finite() { time } else { t };
-            if self.step_multiple > 1 && time > self.base_end + slack(time, self.base_end - t)
-            {
+            if self.step_multiple > 1 && time > self.base_end + slack(time, self.base_end - t) {
                 self.ended = Some(time);
                 return Ok(());
             }

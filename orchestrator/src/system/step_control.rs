@@ -422,10 +422,18 @@ mod tests {
             let (outcome, stats, _) = drive_from(&mut a, (start, stop, h), None, None, |_| {});
             outcome.unwrap();
             let n = ((stop - start) / h).round() as usize;
-            assert_eq!(a.steps.len(), n, "from {start}: no extra step of a remainder");
+            assert_eq!(
+                a.steps.len(),
+                n,
+                "from {start}: no extra step of a remainder"
+            );
             for (k, &(t, step)) in a.steps.iter().enumerate() {
                 assert_eq!(t, start + k as f64 * h, "from {start}, step {k}");
-                assert_eq!(step.to_bits(), h.to_bits(), "from {start}, step {k}: {step:e}");
+                assert_eq!(
+                    step.to_bits(),
+                    h.to_bits(),
+                    "from {start}, step {k}: {step:e}"
+                );
             }
             assert_eq!(stats.t, stop);
         }
@@ -454,8 +462,13 @@ mod tests {
         let mut a = Scripted::new(|h| 30.0 * h * h);
         let q = 1e-3;
         let (start, stop) = (131072.0, 131072.5);
-        let (outcome, stats, _) =
-            drive_from(&mut a, (start, stop, 7e-3), Some(&spec(q, 0.1, Some(q))), None, |_| {});
+        let (outcome, stats, _) = drive_from(
+            &mut a,
+            (start, stop, 7e-3),
+            Some(&spec(q, 0.1, Some(q))),
+            None,
+            |_| {},
+        );
         outcome.unwrap();
         for &(_, h) in &a.steps {
             let n = (h / q).round();
