@@ -80,6 +80,34 @@ fn the_truck_runs_across_large_powers_of_two_of_time() {
     }
 }
 
+/// The variable step (ECCO, whole quanta of 1 ms) across 2^17 s: every step handed on is
+/// whole quanta, not the difference of two times, and the last ends at the stop time.
+#[test]
+fn the_variable_step_truck_runs_across_two_to_the_seventeen_seconds() {
+    let Some(fmus) = fmus() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let mut args = vec![
+        "run".to_string(),
+        "systems/examples/truck-variable-step/system.toml".into(),
+        "--start-time".into(),
+        "131071.9".into(),
+        "--stop-time".into(),
+        "131072.1".into(),
+    ];
+    for unit in ["Engine", "Drivetrain", "VehiclePitch", "Driver"] {
+        args.push("--fmu".into());
+        args.push(format!("{unit}={}/{unit}.fmu", fmus.display()));
+    }
+    args.push("--out".into());
+    args.push(d.path().join("vs").display().to_string());
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = proper(&args, &root());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, rows) = read_csv(&d.path().join("vs/results.csv"));
+    assert_eq!(rows.last().unwrap()[0], 131072.1);
+    assert!(rows.iter().flatten().all(|x| x.is_finite()));
+}
+
 /// `simulate Rotor.fmu` failed at 131072.01 s; from a start time past 2^17 s it runs.
 #[test]
 fn simulate_runs_the_rotor_at_a_large_start_time() {
