@@ -123,3 +123,48 @@ fn a_unit_without_annotation_cannot_be_regenerated() {
     .unwrap_err();
     assert!(matches!(err, RegenerateError::NotReducible { .. }), "{err}");
 }
+
+/// Issue 27: the regenerated Drivetrain's serialized state (another GUID, 1 state) loaded
+/// into the full Drivetrain and turned it into the reduced one. FMI 2.0 section 2.1.8: an
+/// FMU state belongs to its FMU. A regenerated FMU shares the binary and the model
+/// identifier, not the GUID: each refuses the other's state, naming both GUIDs, and
+/// still restores its own.
+#[test]
+fn a_state_of_the_regenerated_fmu_is_refused_by_the_full_one_and_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("Rotor.fmu");
+    reducer::regenerate_fmu(
+        &crate::common::fmu("Rotor"),
+        &["Rotor\\B".into()],
+        None,
+        &out,
+    )
+    .unwrap();
+    let full = Fmu::open(&crate::common::fmu("Rotor")).unwrap();
+    let reduced = Fmu::open(&out).unwrap();
+    let serialized = |fmu: &Fmu, name: &str| {
+        let mut i = crate::common::start(fmu, name, &[("torque", 1.0)]);
+        for k in 0..10 {
+            i.do_step(k as f64 * 0.01, 0.01, false).unwrap();
+        }
+        let s = i.get_state().unwrap();
+        i.serialize_state(&s).unwrap()
+    };
+    let (from_full, from_reduced) = (serialized(&full, "a"), serialized(&reduced, "b"));
+    for (fmu, foreign, own) in [
+        (&full, &from_reduced, &from_full),
+        (&reduced, &from_full, &from_reduced),
+    ] {
+        let mut i = crate::common::start(fmu, "c", &[]);
+        let err = i.deserialize_state(foreign).unwrap_err().to_string();
+        assert!(
+            err.contains("another build of Rotor")
+                && err.contains(&fmu.description().guid)
+                && err.contains("2.1.8"),
+            "{err}"
+        );
+        let s = i.deserialize_state(own).expect("its own state");
+        i.set_state(&s).unwrap();
+        i.do_step(0.1, 0.01, false).unwrap();
+    }
+}
