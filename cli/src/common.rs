@@ -100,7 +100,7 @@ pub struct Common {
     /// Communication step (s).
     #[arg(long, allow_hyphen_values = true)]
     pub step: Option<f64>,
-    /// Interval between recorded rows (s).
+    /// Interval between recorded rows (s), a whole multiple of the step.
     #[arg(long, allow_hyphen_values = true)]
     pub output_interval: Option<f64>,
     /// Time every doStep of every unit (summary.json: exact do_step_seconds); by default
@@ -165,7 +165,7 @@ pub fn apply_isolation(
                 let known: Vec<String> = spec.units.iter().map(|u| u.name.clone()).collect();
                 let Some(u) = spec.unit_mut(name) else {
                     return Err(bad(format!(
-                        "--isolate {name}: unknown unit{} (put --isolate after the system file)",
+                        "--isolate={name}: unknown unit{}",
                         orchestrator::names::did_you_mean(&orchestrator::names::nearest(
                             name,
                             known.iter().map(String::as_str)

@@ -164,7 +164,13 @@ The CSV has a `time` column first, then every output (or --record patterns) name
 Integer and Boolean columns are written as integers; units are written beside it in
 <out>.units.csv. An --input CSV has a `time` column and one column per FMU input, read as the
 input's type; discrete, Integer and Boolean inputs hold their value between rows, continuous ones
-are interpolated linearly (or --interpolation step). An existing --out file is refused unless --force.",
+are interpolated linearly (or --interpolation step). An existing --out file is refused unless --force.
+
+Rows are written at communication points, so --output-interval must be a whole multiple of the
+step (refused otherwise, naming the nearest legal intervals). Without it the interval follows the
+step as fmpy 0.3.32's does: the step (--step, else the DefaultExperiment's stepSize), doubled
+until the run has at most 1000 intervals; with no step at all, a round interval giving 500 to
+1000 rows (fmpy's auto_interval), which is then the step too.",
         after_help = EXIT_CODES
     )]
     Simulate(simulate_cmd::SimulateArgs),
@@ -192,7 +198,7 @@ connections. See docs/ssp.md.",
   proper run systems/class6-truck/system.toml --stop-time 10 --step 2e-3 --algorithm jacobi --out runs/jacobi
   proper run systems/class6-truck/system.toml --set Engine.J=0.6 --set Drivetrain.Transmission.B1.removed=true --out runs/b1
   proper run systems/class6-truck/system.toml --fmu Drivetrain=target/fmus/Drivetrain.fmu --plot VehiclePitch.speed --out runs/fmu
-  proper run systems/class6-truck/system.toml --isolate Engine --step-timeout 5 --out runs/isolated
+  proper run systems/class6-truck/system.toml --isolate=Engine --step-timeout 5 --out runs/isolated
 
 Writes DIR/results.csv (time first, `Unit.variable` columns, bond powers), DIR/units.csv (units of
 each column), DIR/bonds.csv (at the output interval, or every step with --bonds-every-step: mean

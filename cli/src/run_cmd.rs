@@ -57,12 +57,23 @@ pub struct RunArgs {
     /// energies are cumulative, so nothing is lost but the detail of the power).
     #[arg(long)]
     pub bonds_every_step: bool,
-    /// Run these units (every unit when none is named) each in a process of its own, as
-    /// `isolation = "process"` does: a crash, exit() or hang in their FMU then fails the
-    /// run (exit 1, results up to the last step written) instead of ending proper. Put it
-    /// after the system file.
-    #[arg(long, value_name = "UNIT", num_args = 0..)]
+    /// Run units each in a process of its own, as `isolation = "process"` does: a crash,
+    /// exit() or hang in their FMU then fails the run (exit 1, results up to the last step
+    /// written) instead of ending proper. `--isolate` alone isolates every unit;
+    /// `--isolate=Engine,Driver` (or `--isolate=Engine --isolate=Driver`) the units named.
+    #[arg(
+        long,
+        value_name = "UNIT",
+        num_args = 0..=1,
+        require_equals = true,
+        value_delimiter = ',',
+        action = clap::ArgAction::Append
+    )]
     pub isolate: Option<Vec<String>>,
+    /// Words after the system file that no option took (`--isolate Engine` for
+    /// `--isolate=Engine`): refused with a hint.
+    #[arg(hide = true)]
+    pub stray: Vec<String>,
     /// Seconds any one call into an isolated unit's FMU may take; one that takes longer
     /// is killed and the run fails (default: no limit, or the system file's
     /// `step_timeout`).
@@ -97,6 +108,15 @@ fn spec_with_overrides(args: &RunArgs, file: &Path) -> Result<SystemSpec, Failur
 }
 
 pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
+    if let Some(word) = args.stray.first() {
+        return Err(bad(if args.isolate.is_some() {
+            format!(
+                "unexpected argument '{word}': to isolate unit {word}, write --isolate={word} (a unit name follows `=`)"
+            )
+        } else {
+            format!("unexpected argument '{word}' (one system file only)")
+        }));
+    }
     let source = SystemSource::open(&args.system, None)?;
     let spec = spec_with_overrides(args, &source.file)?;
     let mut assignments = Vec::new();
@@ -156,6 +176,9 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
     options.sink = Some(files.sink());
     options.progress = progress_bar(log);
     options.interrupt = Some(crate::interrupt::flag());
+    // The run adds its own warnings (a bond whose sides took energy the same way) to the
+    // system's: those after this many are new and printed once the files are written.
+    let warned = system.warnings().len();
     let outcome = system.run(options);
     forward_logs(&system, log);
     let (result, failure) = match outcome {
@@ -195,7 +218,7 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
         failure.as_deref(),
         &written,
     )?;
-    log.warnings(&result.warnings[system.warnings().len().min(result.warnings.len())..]);
+    log.warnings(&result.warnings[warned.min(result.warnings.len())..]);
     for p in &args.plot {
         let csv = out.join("results.csv");
         let (time, series) = crate::plot_cmd::read_series(&csv, std::slice::from_ref(p))?;

@@ -30,7 +30,8 @@ pub struct SimulateArgs {
     /// Start or parameter value `name=value` (repeatable).
     #[arg(long = "start", value_name = "NAME=VALUE", allow_hyphen_values = true)]
     pub start: Vec<String>,
-    /// CSV with a `time` column and one column per FMU input (Real, Integer or Boolean).
+    /// CSV with a `time` column and one column per FMU input (Real, Integer, Enumeration or
+    /// Boolean).
     #[arg(long)]
     pub input: Option<PathBuf>,
     /// Interpolation of continuous Real inputs between rows: linear (default) or step.
@@ -54,6 +55,44 @@ pub struct SimulateArgs {
     /// is killed and the simulation fails (default: no limit).
     #[arg(long, value_name = "SECONDS")]
     pub step_timeout: Option<f64>,
+}
+
+/// The output interval when none is given, as fmpy 0.3.32 chooses it for a co-simulation
+/// FMU: the step (`--step`, else the DefaultExperiment's stepSize), doubled until the run
+/// has at most 1000 intervals; without a step, a round interval giving 500 to 1000 rows
+/// (fmpy's `auto_interval`), which is then also the step.
+pub(crate) fn default_interval(span: f64, step: Option<f64>) -> f64 {
+    if !(span > 0.0 && span.is_finite()) {
+        return span / 500.0; // refused by the experiment check
+    }
+    match step {
+        Some(h) if h > 0.0 && h.is_finite() => {
+            let mut d = h;
+            while span / d > 1000.0 {
+                d *= 2.0;
+            }
+            d
+        }
+        Some(h) => h,
+        None => {
+            let mut d = 10f64.powf(span.log10().round() - 3.0);
+            let n = span / d;
+            if n >= 2500.0 {
+                d *= 5.0;
+            } else if n >= 2000.0 {
+                d *= 4.0;
+            } else if n >= 1000.0 {
+                d *= 2.0;
+            } else if n <= 200.0 {
+                d /= 5.0;
+            } else if n <= 250.0 {
+                d /= 4.0;
+            } else if n <= 500.0 {
+                d /= 2.0;
+            }
+            d
+        }
+    }
 }
 
 /// How a CSV column drives the FMU input of the same name.
@@ -125,10 +164,11 @@ impl UnitLoader for Loader {
         &mut self,
         spec: &TableSpec,
         path: &Path,
+        kind: &orchestrator::ColumnKind<'_>,
     ) -> Result<orchestrator::TableUnit, orchestrator::TableError> {
         match self.table.take() {
             Some(t) => Ok(t),
-            None => orchestrator::TableUnit::read(&spec.name, path, spec.interpolation),
+            None => orchestrator::TableUnit::read_typed(&spec.name, path, kind),
         }
     }
 }
@@ -144,8 +184,11 @@ pub fn simulate(args: &SimulateArgs, log: &Log) -> Result<(), Failure> {
     let c = &args.common;
     let start_time = c.start_time.or(de.start_time).unwrap_or(0.0);
     let stop = c.stop_time.or(de.stop_time).unwrap_or(start_time + 1.0);
-    let interval = c.output_interval.unwrap_or((stop - start_time) / 500.0);
-    let step = c.step.or(de.step_size).unwrap_or(interval);
+    let step = c.step.or(de.step_size);
+    let interval = c
+        .output_interval
+        .unwrap_or_else(|| default_interval(stop - start_time, step));
+    let step = step.unwrap_or(interval);
     let unit = "fmu".to_string();
     let abs = std::path::absolute(fmu).map_err(|e| bad(format!("{}: {e}", fmu.display())))?;
     let mut spec = SystemSpec::default();

@@ -653,3 +653,61 @@ fmu = "FMUS/Dahlquist.fmu"
         stderr(&o)
     );
 }
+
+/// Issue 27: a bond whose two sides took energy the same way (the power sign of one side
+/// is probably wrong) was written only to summary.json: `run` prints it too, naming the
+/// bond, both sides and their energies.
+#[test]
+fn a_bond_with_a_wrong_power_sign_is_printed_as_a_warning() {
+    let f = need_fmus!();
+    if !f.join("Engine.fmu").exists() {
+        skip_or_fail!("skipping: no Engine.fmu in {}", f.display());
+        return;
+    }
+    let d = tmp();
+    let truck = Path::new(env!("CARGO_MANIFEST_DIR")).join("../systems/class6-truck");
+    let text = std::fs::read_to_string(truck.join("system.toml"))
+        .unwrap()
+        .replace("../../target/fmus", f.to_str().unwrap())
+        .replace(
+            "\"cycle.csv\"",
+            &format!("\"{}\"", truck.join("cycle.csv").display()),
+        );
+    // The Drivetrain's pump takes the power the Engine gives: declaring it the other way
+    // makes both sides give energy.
+    let flipped = text.replace(
+        "b = \"Drivetrain.pump\"",
+        "b = { unit = \"Drivetrain\", effort = \"pump_torque\", flow = \"engine_speed\", input = \"flow\", power_into_unit = false }",
+    );
+    assert_ne!(flipped, text);
+    std::fs::write(d.path().join("system.toml"), &flipped).unwrap();
+    let o = proper(
+        &["run", "system.toml", "--stop-time", "2", "--out", "out"],
+        d.path(),
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let e = stderr(&o);
+    let line = e
+        .lines()
+        .find(|l| l.starts_with("warning: bond 'crankshaft': residual"))
+        .unwrap_or_else(|| panic!("no warning for the crankshaft bond:\n{e}"));
+    assert!(
+        line.contains("both sides took energy the same way")
+            && line.contains("into Engine.crankshaft")
+            && line.contains("into Drivetrain")
+            && line.contains(" J into "),
+        "{line}"
+    );
+    assert!(!e.contains("bond 'wheel'"), "{e}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("out/summary.json")).unwrap())
+            .unwrap();
+    assert!(
+        summary["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().starts_with("bond 'crankshaft': residual")),
+        "{summary}"
+    );
+}

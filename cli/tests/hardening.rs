@@ -26,13 +26,23 @@ fn folder() -> tempfile::TempDir {
 /// Issue 13: a full TMPDIR reported "entry 'binaries/linux64/Driver.so' is corrupt: No
 /// space left on device" (exit 2). The TMPDIR is a 4 kB tmpfs in a private mount
 /// namespace (`unshare -m`, needs root), so nothing outside the test sees it.
+///
+/// Issue 27: with `--isolate` the unit's own process extracts the FMU, and the same full
+/// disk exited 2 (the kind of failure was lost on the way back): the same failure must
+/// give the same exit code.
 #[test]
 fn a_full_tmpdir_says_no_space_left_while_extracting_and_exits_3() {
+    for isolate in ["", "--isolate"] {
+        full_tmpdir_run(isolate);
+    }
+}
+
+fn full_tmpdir_run(isolate: &str) {
     let d = folder();
     let tiny = d.path().join("tiny tmp");
     std::fs::create_dir(&tiny).unwrap();
     let script = format!(
-        "mount -t tmpfs -o size=4k tmpfs \"$1\" || exit 99; TMPDIR=\"$1\" '{}' run system.toml --out out; code=$?; ls -A \"$1\"; exit $code",
+        "mount -t tmpfs -o size=4k tmpfs \"$1\" || exit 99; TMPDIR=\"$1\" '{}' run system.toml {isolate} --out out; code=$?; ls -A \"$1\"; exit $code",
         env!("CARGO_BIN_EXE_proper")
     );
     let o = Command::new("unshare")
@@ -47,7 +57,7 @@ fn a_full_tmpdir_says_no_space_left_while_extracting_and_exits_3() {
             return;
         }
     };
-    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(3), "{isolate}: {}", stderr(&o));
     let e = stderr(&o);
     assert!(
         e.contains("no space left while extracting")

@@ -122,7 +122,7 @@ fn an_isolated_fmu_that_aborts_fails_the_run_with_sigabrt() {
     // --isolate does what the system file's key does.
     let e = failed_run(
         &case,
-        &["run", "system.toml", "--isolate", "Faulty", "--out", "out"],
+        &["run", "system.toml", "--isolate=Faulty", "--out", "out"],
     );
     assert!(
         e.contains("was killed by signal 6 (SIGABRT")
@@ -204,10 +204,10 @@ fn the_same_fmus_not_isolated_end_proper_with_them() {
 #[test]
 fn isolating_an_unknown_unit_or_a_timeout_without_isolation_is_refused() {
     let case = Case::new("none", "");
-    let o = case.run(&["run", "system.toml", "--isolate", "Faulti", "--out", "out"]);
+    let o = case.run(&["run", "system.toml", "--isolate=Faulti", "--out", "out"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("--isolate Faulti: unknown unit (did you mean 'Faulty'?)"),
+        stderr(&o).contains("--isolate=Faulti: unknown unit (did you mean 'Faulty'?)"),
         "{}",
         stderr(&o)
     );
@@ -222,6 +222,30 @@ fn isolating_an_unknown_unit_or_a_timeout_without_isolation_is_refused() {
     let o = case.run(&["run", "system.toml", "--isolate", "--out", "out"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(case.summary("out")["status"], "ok");
+    assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
+}
+
+/// Issue 27: `--isolate` before the system file (the order the usage line shows) took the
+/// file for a unit name. A unit name now follows `=`, so `--isolate` may stand anywhere;
+/// the old `--isolate UNIT` after the file is refused with the spelling to use.
+#[test]
+fn isolate_before_the_system_file_leaves_the_file_alone() {
+    let case = Case::new("none", "");
+    let o = case.run(&["run", "--isolate", "system.toml", "--out", "all"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(case.summary("all")["status"], "ok");
+    let o = case.run(&["run", "--isolate=Faulty", "system.toml", "--out", "one"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = case.run(&["run", "--isolate=Faulty,Wide", "system.toml", "--out", "two"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = case.run(&["run", "system.toml", "--isolate", "Faulty", "--out", "old"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("to isolate unit Faulty, write --isolate=Faulty"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!case.dir.path().join("old").exists(), "refused before writing");
     assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
 }
 

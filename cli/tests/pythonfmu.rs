@@ -160,7 +160,7 @@ fn a_pythonfmu_unit_runs_inside_a_system() {
     // set, proper could not run itself again, so this passes only if it never needs to.
     // The results are those of the in-process run bit for bit.
     let o = Command::new(env!("CARGO_BIN_EXE_proper"))
-        .args(["run", "system.toml", "--isolate", "Py", "--out", "isolated"])
+        .args(["run", "system.toml", "--isolate=Py", "--out", "isolated"])
         .env("PROPER_PYTHON", &py)
         .env("PROPER_PRELOADED", "1")
         .env_remove("LD_PRELOAD")
@@ -176,7 +176,7 @@ fn a_pythonfmu_unit_runs_inside_a_system() {
     assert_eq!(isolated, text, "isolated and in-process results differ");
     // Without a Python to find libpython, the isolated unit says what to do too.
     let o = Command::new(env!("CARGO_BIN_EXE_proper"))
-        .args(["run", "system.toml", "--isolate", "Py", "--out", "isolated"])
+        .args(["run", "system.toml", "--isolate=Py", "--out", "isolated"])
         .env("PROPER_PYTHON", "/nonexistent/python")
         .env_remove("LD_PRELOAD")
         .current_dir(d.path())

@@ -436,3 +436,195 @@ fn duplicate_variable_names_are_refused() {
         stderr(&o)
     );
 }
+
+/// A folder holding feedthrough.fmu (test-fmus' copy of the Reference FMUs' Feedthrough).
+fn with_feedthrough() -> tempfile::TempDir {
+    let d = tempfile::tempdir().unwrap();
+    test_fmus::write_feedthrough(&d.path().join("feedthrough.fmu")).unwrap();
+    d
+}
+
+/// Issue 27: an Enumeration column of `simulate --input` reached the FMU as 0 ("0 is not
+/// a legal value for Enumeration_input"): the first value set came from the input table's
+/// empty buffer. fmpy sends the CSV's value; so must we, from initialization on (FMI 2.0
+/// section 2.2.7: Integer, Enumeration and Boolean inputs hold their value between rows).
+#[test]
+fn simulate_drives_an_enumeration_input_with_the_csv_values() {
+    let d = with_feedthrough();
+    std::fs::write(
+        d.path().join("in.csv"),
+        "time,Enumeration_input,Int32_input,Boolean_input\n0,2,3,true\n1,1,-4,false\n",
+    )
+    .unwrap();
+    let o = proper(
+        &[
+            "simulate",
+            "feedthrough.fmu",
+            "--input",
+            "in.csv",
+            "--stop-time",
+            "2",
+            "--step",
+            "0.5",
+            "--record",
+            "Enumeration_output",
+            "--record",
+            "Int32_output",
+            "--record",
+            "Boolean_output",
+            "--out",
+            "out.csv",
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (h, r) = rows(&d.path().join("out.csv"));
+    let at = |t: f64, name: &str| {
+        r.iter().find(|x| num(&x[0]) == t).unwrap()[column(&h, name)].clone()
+    };
+    for (t, e, i, b) in [(0.0, "2", "3", "1"), (0.5, "2", "3", "1"), (1.5, "1", "-4", "0")] {
+        assert_eq!(at(t, "Enumeration_output"), e, "t = {t}");
+        assert_eq!(at(t, "Int32_output"), i, "t = {t}");
+        assert_eq!(at(t, "Boolean_output"), b, "t = {t}");
+    }
+    // A value the Enumeration does not define is the FMU's to refuse, with its message.
+    std::fs::write(d.path().join("bad.csv"), "time,Enumeration_input\n0,7\n").unwrap();
+    let o = proper(
+        &[
+            "simulate",
+            "feedthrough.fmu",
+            "--input",
+            "bad.csv",
+            "--out",
+            "bad-out.csv",
+        ],
+        d.path(),
+    );
+    assert_ne!(o.status.code(), Some(0));
+    assert!(
+        stderr(&o).contains("7 is not a legal value for Enumeration_input"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Issue 27: a system file's table could drive Real inputs only ("type mismatch, ... is
+/// Real but ... is Integer"): a column takes the type of the inputs it drives, Integer,
+/// Enumeration and Boolean ones held between rows (FMI 2.0 section 2.2.7).
+#[test]
+fn a_table_drives_integer_enumeration_and_boolean_inputs_in_a_system_file() {
+    let d = with_feedthrough();
+    std::fs::write(
+        d.path().join("drive.csv"),
+        "time,x,n,e,on\n0,0,1,2,0\n1,2,5,1,true\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.path().join("system.toml"),
+        r#"
+[experiment]
+stop_time = 2
+step = 0.5
+[[units]]
+name = "F"
+fmu = "feedthrough.fmu"
+[[tables]]
+name = "drive"
+file = "drive.csv"
+[[connections]]
+from = "drive.x"
+to = "F.Float64_continuous_input"
+[[connections]]
+from = "drive.n"
+to = "F.Int32_input"
+[[connections]]
+from = "drive.e"
+to = "F.Enumeration_input"
+[[connections]]
+from = "drive.on"
+to = "F.Boolean_input"
+[record]
+variables = ["F.Float64_continuous_output", "F.Int32_output", "F.Enumeration_output", "F.Boolean_output"]
+"#,
+    )
+    .unwrap();
+    let o = proper(&["run", "system.toml", "--out", "out"], d.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (h, r) = rows(&d.path().join("out/results.csv"));
+    let at = |t: f64, name: &str| {
+        r.iter().find(|x| num(&x[0]) == t).unwrap()[column(&h, name)].clone()
+    };
+    // The row at t holds the outputs of the step from t - h: the inputs at t - h.
+    assert_eq!(num(&at(1.0, "F.Float64_continuous_output")), 1.0, "Real: linear");
+    assert_eq!(at(0.0, "F.Enumeration_output"), "2");
+    assert_eq!(at(1.0, "F.Int32_output"), "1", "Integer: held until t = 1");
+    assert_eq!(at(1.5, "F.Int32_output"), "5");
+    assert_eq!(at(1.5, "F.Enumeration_output"), "1");
+    assert_eq!(at(1.0, "F.Boolean_output"), "0");
+    assert_eq!(at(1.5, "F.Boolean_output"), "1");
+    // A column that is not a whole number cannot drive an Integer input: named with its line.
+    std::fs::write(d.path().join("drive.csv"), "time,x,n,e,on\n0,0,1.5,2,0\n").unwrap();
+    let o = proper(&["run", "system.toml", "--out", "out2"], d.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("line 2, column 'n': '1.5' is not an integer"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Issue 27: `--output-interval 0.25` at `--step 0.3` gave rows at 0.3, 0.6 (the interval
+/// silently rounded to one step): refused, naming both values and the legal intervals.
+/// Without `--output-interval`, simulate follows the step as fmpy 0.3.32 does: the step,
+/// doubled until there are at most 1000 intervals (fmpy: VanDerPol 1001 rows, we gave 501).
+#[test]
+fn output_intervals_are_whole_steps_and_the_default_follows_the_step_like_fmpy() {
+    let d = with_feedthrough();
+    let sim = |extra: &[&str], out: &str| {
+        let mut args = vec!["simulate", "feedthrough.fmu", "--out", out];
+        args.extend_from_slice(extra);
+        proper(&args, d.path())
+    };
+    let o = sim(
+        &["--stop-time", "3", "--step", "0.3", "--output-interval", "0.25"],
+        "a.csv",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(
+            "output_interval (0.25 s) is not a whole multiple of the step (0.3 s): rows are written at communication points only; use an output interval of 0.3 s"
+        ),
+        "{}",
+        stderr(&o)
+    );
+    let o = sim(
+        &["--stop-time", "3", "--step", "0.3", "--output-interval", "0.5"],
+        "a.csv",
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("use an output interval of 0.3 or 0.6 s"), "{}", stderr(&o));
+    assert!(!d.path().join("a.csv").exists(), "refused before writing");
+    // The DefaultExperiment's step 0.1 over 200 s: 2000 steps, so rows every 0.2 s.
+    let o = sim(&["--stop-time", "200"], "b.csv");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (_, r) = rows(&d.path().join("b.csv"));
+    assert_eq!(r.len(), 1001);
+    assert!((num(&r[1][0]) - 0.2).abs() < 1e-12, "{:?}", r[1]);
+    // Over its default 2 s: every step.
+    let o = sim(&[], "c.csv");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(rows(&d.path().join("c.csv")).1.len(), 21);
+    // A system file is checked the same way.
+    std::fs::write(
+        d.path().join("system.toml"),
+        "[experiment]\nstop_time = 3\nstep = 0.3\noutput_interval = 0.25\n[[units]]\nname = \"F\"\nfmu = \"feedthrough.fmu\"\n",
+    )
+    .unwrap();
+    let o = proper(&["run", "system.toml", "--out", "out"], d.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("output_interval (0.25 s) is not a whole multiple of the step (0.3 s)"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -186,8 +186,14 @@ impl IsolatedUnit {
         name: &str,
         options: &Options,
     ) -> Result<IsolatedUnit, UnitError> {
-        let io = |what: &str, e: std::io::Error| {
-            UnitError::error(format!("cannot isolate unit '{name}': {what}: {e}"))
+        let io = |what: &str, e: std::io::Error| UnitError {
+            // A full disk is said as such (exit 3), as when loading in process.
+            kind: if e.kind() == std::io::ErrorKind::StorageFull {
+                FailureKind::NoSpace
+            } else {
+                FailureKind::Error
+            },
+            ..UnitError::error(format!("cannot isolate unit '{name}': {what}: {e}"))
         };
         let root = options.temp_root.clone().unwrap_or_else(std::env::temp_dir);
         let scratch = tempfile::Builder::new()

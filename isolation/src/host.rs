@@ -83,12 +83,12 @@ pub fn main(mut args: impl Iterator<Item = OsString>) -> ExitCode {
     })));
     log::set_max_level(log::LevelFilter::Trace);
     let fmu = std::path::PathBuf::from(fmu);
-    let loaded = FmuUnit::open(&fmu, &instance, logging == "1").map_err(|e| {
+    // The error keeps its kind (a full disk while extracting is NoSpace, as in process).
+    let loaded = FmuUnit::open(&fmu, &instance, logging == "1").map_err(|mut e| {
         if crate::python::needs_libpython(&e.message) {
-            run_again_with_libpython(&e.message)
-        } else {
-            e.message
+            e.message = run_again_with_libpython(&e.message);
         }
+        e
     });
     serve(region, loaded, parent.unwrap_or(0))
 }
@@ -180,12 +180,12 @@ fn next_request(header: &Header, seen: u32, parent: i32, spinner: &mut shm::Spin
 }
 
 /// Answers requests until Quit. Hello is answered with the outcome of loading.
-fn serve(region: &Region, loaded: Result<FmuUnit, String>, parent: i32) -> ExitCode {
+fn serve(region: &Region, loaded: Result<FmuUnit, UnitError>, parent: i32) -> ExitCode {
     let header = region.header();
     let words = region.words();
     let (mut host, load_error) = match loaded {
         Ok(unit) => (Some(Host::new(unit)), None),
-        Err(message) => (None, Some(message)),
+        Err(e) => (None, Some(e)),
     };
     let mut seen = 0u32;
     let mut spinner = shm::Spinner::new(HOST_SPIN);
@@ -204,9 +204,12 @@ fn serve(region: &Region, loaded: Result<FmuUnit, String>, parent: i32) -> ExitC
                 return ExitCode::SUCCESS;
             }
             (Some(_), None) => Err(UnitError {
-                kind: FailureKind::Other,
-                message: load_error.clone().unwrap_or_default(),
                 log: Vec::new(),
+                ..load_error.clone().unwrap_or_else(|| UnitError {
+                    kind: FailureKind::Other,
+                    message: String::new(),
+                    log: Vec::new(),
+                })
             }),
             (Some(op), Some(h)) => {
                 let queued = header.queued.load(Ordering::Relaxed) as usize;

@@ -101,7 +101,7 @@ pub use results::{
 };
 pub use spec::{Algorithm, Interpolation, Isolation, SystemSpec};
 pub use system::{FmuLoader, Isolator, RunOptions, System, UnitLoader, install_isolator};
-pub use table::{MAX_TABLE_BYTES, TableError, TableUnit};
+pub use table::{ColumnKind, MAX_TABLE_BYTES, TableError, TableUnit};
 pub use unit::{
     Causality, FailureKind, Unit, UnitError, UnitInterface, Value, VarType, VariableInfo,
 };

@@ -7,6 +7,11 @@
 //! simulation itself (FMI 2.0 section 4.2.3), and [`WIDE_EXTRA`] more outputs of every
 //! base type (String included), as a third-party FMU has.
 //!
+//! [`write_feedthrough`]: the "Feedthrough" FMU (`c/feedthrough.c`), modelled on the
+//! Modelica Reference FMUs' Feedthrough: an input of every base type (Enumeration
+//! included, values 1 and 2 only) passed to an output of the same type, and
+//! [`FEED_EXTRA`] more input/output pairs of each type (String included).
+//!
 //! [`write_faulty`]: the "Faulty" FMU (`c/faulty.c`): embedded-style C with its state in
 //! globals (so `canBeInstantiatedOnlyOncePerProcess`, FMI 2.0 section 4.3.1), an
 //! integrator `x' = u`, FMU state get/set/serialize, and a `fault` parameter that makes
@@ -22,6 +27,14 @@ pub const WIDE_GUID: &str = "{wide-fixture-1}";
 /// Extra outputs of each base type in the Wide FMU (`r_k`, `i_k`, `b_k`, `s_k`).
 pub const WIDE_EXTRA: usize = 16;
 
+/// The Feedthrough FMU's GUID.
+pub const FEEDTHROUGH_GUID: &str = "{feedthrough-fixture-1}";
+
+/// Extra input/output pairs of each base type in the Feedthrough FMU (`r_in_k -> r_out_k`,
+/// `i_`, `b_`, `s_`; value references 100 + k and 200 + k).
+pub const FEED_EXTRA: usize = 24;
+
+const FEEDTHROUGH_SO: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/feedthrough.so"));
 const WIDE_SO: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/wide.so"));
 const FAULTY_SO: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/faulty.so"));
 
@@ -157,6 +170,91 @@ pub fn wide_description() -> String {
 /// Writes the Wide FMU to `path`.
 pub fn write_wide(path: &Path) -> std::io::Result<()> {
     write_fmu(path, &wide_description(), "wide", WIDE_SO)
+}
+
+/// The Feedthrough FMU's shared library.
+pub fn feedthrough_binary() -> &'static [u8] {
+    FEEDTHROUGH_SO
+}
+
+/// The Feedthrough FMU's model description.
+pub fn feedthrough_description() -> String {
+    // (name, vr, causality, variability, type element)
+    let mut vars: Vec<(String, usize, &str, &str, String)> = vec![
+        ("Float64_fixed_parameter".into(), 1, "parameter", "fixed", "<Real start=\"0\"/>".into()),
+        ("Float64_tunable_parameter".into(), 2, "parameter", "tunable", "<Real start=\"0\"/>".into()),
+        ("Float64_continuous_input".into(), 3, "input", "continuous", "<Real start=\"0\"/>".into()),
+        ("Float64_continuous_output".into(), 4, "output", "continuous", "<Real/>".into()),
+        ("Float64_discrete_input".into(), 5, "input", "discrete", "<Real start=\"0\"/>".into()),
+        ("Float64_discrete_output".into(), 6, "output", "discrete", "<Real/>".into()),
+        ("time_reached".into(), 7, "output", "continuous", "<Real unit=\"s\"/>".into()),
+        ("Int32_input".into(), 1, "input", "discrete", "<Integer start=\"0\"/>".into()),
+        ("Int32_output".into(), 2, "output", "discrete", "<Integer/>".into()),
+        ("Enumeration_input".into(), 3, "input", "discrete", "<Enumeration declaredType=\"Option\" start=\"1\"/>".into()),
+        ("Enumeration_output".into(), 4, "output", "discrete", "<Enumeration declaredType=\"Option\"/>".into()),
+        ("Boolean_input".into(), 1, "input", "discrete", "<Boolean start=\"false\"/>".into()),
+        ("Boolean_output".into(), 2, "output", "discrete", "<Boolean/>".into()),
+        ("String_parameter".into(), 1, "parameter", "fixed", "<String start=\"Set me!\"/>".into()),
+    ];
+    for (t, element, start) in [
+        ("r", "Real", " start=\"0\""),
+        ("i", "Integer", " start=\"0\""),
+        ("b", "Boolean", " start=\"false\""),
+        ("s", "String", " start=\"\""),
+    ] {
+        let variability = if t == "r" { "continuous" } else { "discrete" };
+        for k in 0..FEED_EXTRA {
+            vars.push((format!("{t}_in_{k}"), 100 + k, "input", variability, format!("<{element}{start}/>")));
+            vars.push((format!("{t}_out_{k}"), 200 + k, "output", variability, format!("<{element}/>")));
+        }
+    }
+    let mut xml = String::new();
+    let mut unknowns = String::new();
+    for (i, (name, vr, causality, variability, element)) in vars.iter().enumerate() {
+        let initial = match *causality {
+            "output" => " initial=\"calculated\"",
+            "parameter" => " initial=\"exact\"",
+            _ => "",
+        };
+        xml.push_str(&format!(
+            "    <ScalarVariable name=\"{name}\" valueReference=\"{vr}\" causality=\"{causality}\" variability=\"{variability}\"{initial}>{element}</ScalarVariable>\n"
+        ));
+        if *causality == "output" {
+            unknowns.push_str(&format!("      <Unknown index=\"{}\"/>\n", i + 1));
+        }
+    }
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Feedthrough" guid="{FEEDTHROUGH_GUID}" generationTool="hand-written C (test-fmus)">
+  <CoSimulation modelIdentifier="feedthrough" canHandleVariableCommunicationStepSize="true"/>
+  <UnitDefinitions>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Option">
+      <Enumeration>
+        <Item name="Option 1" value="1" description="First option"/>
+        <Item name="Option 2" value="2" description="Second option"/>
+      </Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
+  <DefaultExperiment startTime="0" stopTime="2" stepSize="0.1"/>
+  <ModelVariables>
+{xml}  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{unknowns}    </Outputs>
+    <InitialUnknowns>
+{unknowns}    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"#
+    )
+}
+
+/// Writes the Feedthrough FMU to `path`.
+pub fn write_feedthrough(path: &Path) -> std::io::Result<()> {
+    write_fmu(path, &feedthrough_description(), "feedthrough", FEEDTHROUGH_SO)
 }
 
 /// The faults the Faulty FMU can be asked for (its `fault` parameter).

@@ -140,6 +140,13 @@ int main(int argc, char **argv) {
     check("instantiate_type_minus_1", bad == NULL ? 3 : 0);
     if (bad) free_instance(bad);
 
+    /* No resource location (FMI 2.0 section 2.1.5: fmuResourceLocation may be NULL): an
+     * FMU that needs its resources must say that they are missing. */
+    start();
+    bad = instantiate("hostile", 1, guid, NULL, &cb, 0, 1);
+    check("instantiate_null_resources", bad == NULL ? 3 : 0);
+    if (bad) free_instance(bad);
+
     fmi2Component c = instantiate("hostile", 1, guid, uri, &cb, 0, 1);
     if (!c) {
         printf("INSTANTIATE failed: %s\n", last);

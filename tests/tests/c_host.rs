@@ -253,3 +253,34 @@ fn every_fmu_refuses_a_hostile_host_with_the_right_status_and_a_message() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Issue 27: a TableSource FMU (as `proper export-ssp` writes one: its GUID baked into
+/// resources/proper-baked.txt) instantiated without a resource location (NULL, which FMI
+/// 2.0 section 2.1.5 allows) said "GUID mismatch"; it must say that the resource location
+/// is missing. With its resources it instantiates (the host's other checks pass).
+#[test]
+fn a_table_fmu_without_its_resource_location_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("drive.csv");
+    std::fs::write(&csv, "time,u\n0,1\n1,2\n").unwrap();
+    let binary = table_source::template_binary(&crate::common::fmu("TableSource")).unwrap();
+    let bytes = table_source::fmu_bytes(
+        "drive",
+        &binary,
+        &csv,
+        orchestrator::spec::Interpolation::Linear,
+    )
+    .unwrap();
+    let fmu = dir.path().join("drive.fmu");
+    std::fs::write(&fmu, bytes).unwrap();
+    let report = run_host(&fmu);
+    let o = report.get("instantiate_null_resources");
+    assert_eq!(o.status, ERROR, "{o:?}");
+    assert!(
+        o.message.contains("the resource location is missing (fmuResourceLocation is null)")
+            && o.message.contains("proper-baked.txt")
+            && !o.message.contains("GUID mismatch"),
+        "{o:?}"
+    );
+    assert_eq!(report.get("setup").status, OK);
+}

@@ -1,7 +1,9 @@
 //! `cargo xtask bench-master`: what the master costs per FMU-step, side by side with the
-//! least a host can do and with fmpy. A chain of N = 1, 4, 16 instances of test-fmus' Wide
-//! FMU (C, written like a third-party FMU: 75 variables, outputs of every base type,
-//! Strings included), one Real connected per link (`W{i-1}.y -> W{i}.u`), run by
+//! least a host can do and with fmpy. A chain of N = 1, 4, 16 instances of one of
+//! test-fmus' C FMUs, written like third-party FMUs: Wide (75 variables, outputs of every
+//! base type, Strings included) and Feedthrough (like the Reference FMUs' Feedthrough:
+//! 206 variables, 25 inputs and outputs of each base type, Enumeration and String
+//! included), one Real connected per link (`W{i-1}.y -> W{i}.u`), run by
 //! - `proper run` (Gauss–Seidel, the chain's end recorded at 1 s, step 1 ms);
 //! - a bare C host loop (`xtask/bench/host_loop.c`, compiled here with `$CC` or `cc`):
 //!   dlopen of the same binary, per step and unit set + doStep + get of the connected
@@ -33,9 +35,38 @@ const NATIVE_FMU_STEPS: usize = 10_000_000;
 const FMPY_FMU_STEPS: usize = 50_000;
 /// Communication step (s).
 const STEP: f64 = 1e-3;
-/// The Wide FMU's connected input and output (value references in the C loop).
-const INPUT: (&str, u32) = ("u", 0);
-const OUTPUT: (&str, u32) = ("y", 2);
+
+/// One FMU of the bench: its files, GUID and the Real input and output each link joins
+/// (names, and value references for the C loop).
+struct BenchFmu {
+    name: &'static str,
+    guid: &'static str,
+    binary: &'static [u8],
+    description: String,
+    input: (&'static str, u32),
+    output: (&'static str, u32),
+}
+
+fn bench_fmus() -> [BenchFmu; 2] {
+    [
+        BenchFmu {
+            name: "Wide",
+            guid: test_fmus::WIDE_GUID,
+            binary: test_fmus::wide_binary(),
+            description: test_fmus::wide_description(),
+            input: ("u", 0),
+            output: ("y", 2),
+        },
+        BenchFmu {
+            name: "Feedthrough",
+            guid: test_fmus::FEEDTHROUGH_GUID,
+            binary: test_fmus::feedthrough_binary(),
+            description: test_fmus::feedthrough_description(),
+            input: ("Float64_continuous_input", 3),
+            output: ("Float64_continuous_output", 4),
+        },
+    ]
+}
 
 /// The three contenders.
 #[derive(Clone, Copy)]
@@ -47,28 +78,38 @@ enum Contender {
 
 struct Tools {
     dir: PathBuf,
-    fmu: PathBuf,
-    binary: PathBuf,
     host_loop: PathBuf,
     proper: PathBuf,
     python: PathBuf,
     fmpy_script: PathBuf,
 }
 
+/// The bench FMU's files written into the bench folder: (FMU, its binary).
+fn fmu_files(dir: &Path, fmu: &BenchFmu) -> (PathBuf, PathBuf) {
+    (
+        dir.join(format!("{}.fmu", fmu.name)),
+        dir.join(format!("{}.so", fmu.name.to_lowercase())),
+    )
+}
+
 /// CPU seconds (user + system) of one run of `steps` steps of a chain of `n` units.
-fn one_run(tools: &Tools, who: Contender, n: usize, steps: usize) -> Result<f64> {
+fn one_run(tools: &Tools, fmu: &BenchFmu, who: Contender, n: usize, steps: usize) -> Result<f64> {
+    let (fmu_file, binary) = fmu_files(&tools.dir, fmu);
     let mut cmd;
     match who {
         Contender::CLoop => {
             cmd = Command::new(&tools.host_loop);
-            cmd.arg(&tools.binary)
-                .arg(test_fmus::WIDE_GUID)
+            cmd.arg(&binary)
+                .arg(fmu.guid)
                 .args([n.to_string(), steps.to_string(), STEP.to_string()])
-                .args([INPUT.1.to_string(), OUTPUT.1.to_string()]);
+                .args([fmu.input.1.to_string(), fmu.output.1.to_string()]);
         }
         Contender::Proper => {
-            let system = write_chain(&tools.dir, n, steps)?;
-            let out = tools.dir.join("runs").join(format!("chain-{n}"));
+            let system = write_chain(&tools.dir, fmu, n, steps)?;
+            let out = tools
+                .dir
+                .join("runs")
+                .join(format!("{}-chain-{n}", fmu.name));
             cmd = Command::new(&tools.proper);
             cmd.arg("run")
                 .arg(system)
@@ -79,10 +120,10 @@ fn one_run(tools: &Tools, who: Contender, n: usize, steps: usize) -> Result<f64>
             cmd = Command::new(&tools.python);
             cmd.arg(&tools.fmpy_script)
                 .arg("--fmu")
-                .arg(&tools.fmu)
+                .arg(&fmu_file)
                 .args(["--units", &n.to_string(), "--steps", &steps.to_string()])
                 .args(["--step", &STEP.to_string()])
-                .args(["--input", INPUT.0, "--output", OUTPUT.0]);
+                .args(["--input", fmu.input.0, "--output", fmu.output.0]);
         }
     }
     let out = Command::new("bash")
@@ -109,56 +150,72 @@ fn one_run(tools: &Tools, who: Contender, n: usize, steps: usize) -> Result<f64>
 }
 
 /// The chain as a system file (next to the FMU); returns its path.
-fn write_chain(dir: &Path, n: usize, steps: usize) -> Result<PathBuf> {
+fn write_chain(dir: &Path, fmu: &BenchFmu, n: usize, steps: usize) -> Result<PathBuf> {
     let mut text = format!(
-        "# A chain of {n} Wide FMUs for `cargo xtask bench-master`.\n\
+        "# A chain of {n} {} FMUs for `cargo xtask bench-master`.\n\
          [experiment]\nstop_time = {}\nstep = {STEP:e}\nalgorithm = \"gauss-seidel\"\noutput_interval = 1.0\n",
+        fmu.name,
         steps as f64 * STEP
     );
     for i in 0..n {
-        text.push_str(&format!("[[units]]\nname = \"W{i}\"\nfmu = \"Wide.fmu\"\n"));
+        text.push_str(&format!(
+            "[[units]]\nname = \"W{i}\"\nfmu = \"{}.fmu\"\n",
+            fmu.name
+        ));
     }
     for i in 1..n {
         text.push_str(&format!(
             "[[connections]]\nfrom = \"W{}.{}\"\nto = \"W{i}.{}\"\n",
             i - 1,
-            OUTPUT.0,
-            INPUT.0
+            fmu.output.0,
+            fmu.input.0
         ));
     }
     text.push_str(&format!(
         "[record]\nvariables = [\"W{}.{}\"]\n",
         n - 1,
-        OUTPUT.0
+        fmu.output.0
     ));
-    let path = dir.join(format!("chain-{n}.toml"));
+    let path = dir.join(format!("{}-chain-{n}.toml", fmu.name));
     std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(path)
 }
 
 /// Nanoseconds per FMU-step of `who` on a chain of `n`: the difference of the fastest
 /// runs of 2x and 1x `fmu_steps` FMU-steps.
-fn per_fmu_step(tools: &Tools, who: Contender, n: usize, fmu_steps: usize) -> Result<f64> {
+fn per_fmu_step(
+    tools: &Tools,
+    fmu: &BenchFmu,
+    who: Contender,
+    n: usize,
+    fmu_steps: usize,
+) -> Result<f64> {
     let steps = (fmu_steps / n).max(1);
     let (mut short, mut long) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..ROUNDS {
-        short = short.min(one_run(tools, who, n, steps)?);
-        long = long.min(one_run(tools, who, n, 2 * steps)?);
+        short = short.min(one_run(tools, fmu, who, n, steps)?);
+        long = long.min(one_run(tools, fmu, who, n, 2 * steps)?);
     }
     Ok((long - short) / (steps * n) as f64 * 1e9)
 }
 
-fn prepare() -> Result<Tools> {
+fn prepare(fmpy: bool) -> Result<Tools> {
     let root = workspace_root();
     let proper = proper_binary(&root)?;
-    let python = venv(&root)?;
+    let python = if fmpy {
+        venv(&root)?
+    } else {
+        PathBuf::new()
+    };
     let dir = target_dir(&root).join("bench-master");
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let fmu = dir.join("Wide.fmu");
-    test_fmus::write_wide(&fmu).with_context(|| format!("cannot write {}", fmu.display()))?;
-    let binary = dir.join("wide.so");
-    std::fs::write(&binary, test_fmus::wide_binary())
-        .with_context(|| format!("cannot write {}", binary.display()))?;
+    test_fmus::write_wide(&fmu_files(&dir, &bench_fmus()[0]).0)?;
+    test_fmus::write_feedthrough(&fmu_files(&dir, &bench_fmus()[1]).0)?;
+    for fmu in bench_fmus() {
+        let binary = fmu_files(&dir, &fmu).1;
+        std::fs::write(&binary, fmu.binary)
+            .with_context(|| format!("cannot write {}", binary.display()))?;
+    }
     let host_loop = dir.join("host_loop");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     run(Command::new(&cc)
@@ -169,8 +226,6 @@ fn prepare() -> Result<Tools> {
     .with_context(|| format!("compiling the C host loop with {cc} (set CC to choose another)"))?;
     Ok(Tools {
         dir,
-        fmu,
-        binary,
         host_loop,
         proper,
         python,
@@ -178,40 +233,61 @@ fn prepare() -> Result<Tools> {
     })
 }
 
-/// The benchmark: every chain under the three contenders, one table.
-pub(crate) fn bench_master() -> Result<()> {
-    let tools = prepare()?;
+/// The benchmark: every FMU's chains under the three contenders, one table; `--without-fmpy`
+/// leaves fmpy out (for profiling rounds: fmpy's runs take most of the time).
+pub(crate) fn bench_master(args: &[String]) -> Result<()> {
+    let fmpy = match args {
+        [] => true,
+        [a] if a == "--without-fmpy" => false,
+        _ => bail!("usage: cargo xtask bench-master [--without-fmpy]"),
+    };
+    let tools = prepare(fmpy)?;
     println!(
-        "chain of N Wide FMUs (C; {} variables, outputs of every base type), one Real per link, step {STEP} s",
-        test_fmus::wide_description()
-            .matches("<ScalarVariable")
-            .count()
+        "chains of N C FMUs, one Real per link, step {STEP} s; ns per FMU-step = (t(2n) - t(n)) / (n N),"
     );
     println!(
-        "ns per FMU-step = (t(2n) - t(n)) / (n N), t the process CPU time, fastest of {ROUNDS} runs of each length, side by side:"
+        "t the process CPU time, fastest of {ROUNDS} runs of each length, side by side:"
     );
     println!(
-        "{:>4}  {:>10}  {:>10}  {:>12}  {:>8}  {:>11}",
-        "N", "C loop", "proper run", "fmpy SSP", "proper/C", "fmpy/proper"
+        "{:>12}  {:>4}  {:>10}  {:>10}  {:>12}  {:>8}  {:>11}",
+        "FMU", "N", "C loop", "proper run", "fmpy SSP", "proper/C", "fmpy/proper"
     );
     let mut worst = (0.0f64, f64::INFINITY);
-    for n in CHAINS {
-        let c = per_fmu_step(&tools, Contender::CLoop, n, NATIVE_FMU_STEPS)?;
-        let p = per_fmu_step(&tools, Contender::Proper, n, NATIVE_FMU_STEPS)?;
-        let f = per_fmu_step(&tools, Contender::Fmpy, n, FMPY_FMU_STEPS)?;
-        println!(
-            "{n:>4}  {c:>10.1}  {p:>10.1}  {f:>12.0}  {:>8.2}  {:>11.0}",
-            p / c,
-            f / p
-        );
-        worst = (worst.0.max(p / c), worst.1.min(f / p));
+    for fmu in bench_fmus() {
+        for n in CHAINS {
+            let c = per_fmu_step(&tools, &fmu, Contender::CLoop, n, NATIVE_FMU_STEPS)?;
+            let p = per_fmu_step(&tools, &fmu, Contender::Proper, n, NATIVE_FMU_STEPS)?;
+            let f = if fmpy {
+                per_fmu_step(&tools, &fmu, Contender::Fmpy, n, FMPY_FMU_STEPS)?
+            } else {
+                f64::NAN
+            };
+            println!(
+                "{:>12}  {n:>4}  {c:>10.1}  {p:>10.1}  {f:>12.0}  {:>8.2}  {:>11.0}",
+                format!(
+                    "{} ({})",
+                    fmu.name,
+                    fmu.description.matches("<ScalarVariable").count()
+                ),
+                p / c,
+                f / p
+            );
+            worst = (worst.0.max(p / c), worst.1.min(f / p));
+        }
     }
+    let fmpy_goal = if fmpy {
+        format!(
+            "{}: worst {:.0}",
+            if worst.1 >= 50.0 { "met" } else { "NOT met" },
+            worst.1
+        )
+    } else {
+        "fmpy not run".to_string()
+    };
     println!(
-        "goal: proper/C <= 2 ({}: worst {:.2}), fmpy/proper >= 50 ({}: worst {:.0})",
+        "goal: proper/C <= 2 ({}: worst {:.2}), fmpy/proper >= 50 ({fmpy_goal})",
         if worst.0 <= 2.0 { "met" } else { "NOT met" },
         worst.0,
-        if worst.1 >= 50.0 { "met" } else { "NOT met" },
-        worst.1
     );
     Ok(())
 }

@@ -76,6 +76,17 @@ pub unsafe fn instantiate<M: FmuModel>(
         let expected_guid = baked_guid.unwrap_or_else(guid_of::<M>);
         match guid {
             Some(g) if g == expected_guid => {}
+            // A regenerated or table FMU names its GUID in its resources: without their
+            // location the GUID cannot be checked, and the missing location is the fault.
+            Some(g) if resource_dir.is_none() => {
+                return fail(format!(
+                    "the resource location is missing (fmuResourceLocation is {}): GUID {g} is not this binary's own ({expected_guid}), and a regenerated or table FMU names its GUID and baked values in resources/{BAKED_PARAMETERS_FILE}, which cannot be read without it; pass the file:// URI of the extracted FMU's resources folder (FMI 2.0 section 2.1.5)",
+                    match resource_location {
+                        None => "null".to_string(),
+                        Some(uri) => format!("'{uri}', not a file:// URI"),
+                    }
+                ));
+            }
             other => {
                 return fail(format!(
                     "GUID mismatch: expected {expected_guid}, got {}",

@@ -10,7 +10,7 @@ use model_description::PortInput;
 
 use crate::error::LoadError;
 use crate::names::{did_you_mean, nearest};
-use crate::spec::{BondSideSpec, Isolation, PortInputSpec, SystemSpec};
+use crate::spec::{BondSideSpec, Interpolation, Isolation, PortInputSpec, SystemSpec};
 use crate::unit::{Causality, FailureKind, UnitInterface, Value, VarType};
 
 use super::bonds::{Bond, BondBook, Side};
@@ -86,6 +86,7 @@ impl System {
             ex.stop_time,
             ex.step,
             ex.output_interval,
+            ex.variable_step.is_none(),
             &mut problems,
         );
         if ex.threads == 0 {
@@ -223,7 +224,29 @@ impl System {
         }
         for t in &spec.tables {
             let path = base_dir.join(&t.file);
-            match loader.load_table(t, &path) {
+            // A column takes the type of the inputs it drives (FMI 2.0 section 2.2.7: an
+            // Integer or Boolean input holds its value between communication points); a
+            // column driving inputs of two types is reported by the connection check.
+            let kind = |column: &str| {
+                let from = format!("{}.{column}", t.name);
+                let driven = spec
+                    .connections
+                    .iter()
+                    .filter(|c| c.from == from)
+                    .flat_map(|c| c.to.items())
+                    .filter_map(|to| {
+                        let (u, v) = split_name(to)?;
+                        let ui = spec.units.iter().position(|x| x.name == u)?;
+                        let iface = &units.get(ui)?.as_ref()?.iface;
+                        iface.variables.iter().find(|x| x.name == v).map(|x| x.ty)
+                    })
+                    .find(|ty| matches!(ty, VarType::Integer | VarType::Boolean));
+                Ok(match driven {
+                    Some(ty) => (ty, Interpolation::Step),
+                    None => (VarType::Real, t.interpolation),
+                })
+            };
+            match loader.load_table(t, &path, &kind) {
                 Ok(table) => {
                     if table.end_time() < ex.stop_time {
                         warnings.push(format!(
@@ -707,6 +730,7 @@ pub(crate) fn check_experiment(
     stop: f64,
     step: f64,
     interval: Option<f64>,
+    whole_steps: bool,
     problems: &mut Vec<String>,
 ) {
     for (name, t) in [("start_time", start), ("stop_time", stop)] {
@@ -736,6 +760,37 @@ pub(crate) fn check_experiment(
             "experiment: output_interval must be positive (got {d})"
         ));
     }
+    // A fixed-step run records at communication points only: an interval that is not a
+    // whole number of steps would be rounded to one, so (with `whole_steps`) it is refused.
+    if let Some(d) = interval
+        && whole_steps
+        && d > 0.0
+        && d.is_finite()
+        && step > 0.0
+        && step.is_finite()
+    {
+        let n = (d / step).round();
+        if !(n >= 1.0 && (d - n * step).abs() <= 1e-9 * d) {
+            let below = (d / step).floor().max(1.0) * step;
+            let above = ((d / step).ceil().max(1.0) * step).max(below + step);
+            let legal = if d < step {
+                format!("{}", short(below))
+            } else {
+                format!("{} or {}", short(below), short(above))
+            };
+            problems.push(format!(
+                "experiment: output_interval ({} s) is not a whole multiple of the step ({} s): rows are written at communication points only; use an output interval of {legal} s, or a step that divides {} s",
+                short(d),
+                short(step),
+                short(d)
+            ));
+        }
+    }
+}
+
+/// `x` to 12 significant digits, shortest form (3 * 0.1 prints as 0.3).
+fn short(x: f64) -> f64 {
+    format!("{x:.11e}").parse().unwrap_or(x)
 }
 
 /// `Err` naming both numbers unless `x` is a whole multiple of `q` (to 1e-9 relative).

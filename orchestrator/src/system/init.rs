@@ -71,6 +71,13 @@ pub(crate) fn initialize(
 fn settle(net: &mut Network, start: f64) -> Result<(), RunError> {
     let max_passes = net.units.len() + 50;
     let mut changed: Vec<usize> = Vec::new();
+    // Tables step last but their values at the start time are known now: read them
+    // first, so the first pass already sets each driven input to the table's value and not
+    // to an empty buffer's 0 (an illegal value for many Enumeration inputs).
+    for rt in net.units.iter_mut().filter(|u| u.is_table) {
+        rt.get_outputs()
+            .map_err(|e| RunError::Init(rt.failure(start, "getting outputs at initialization", e)))?;
+    }
     for pass in 0..=max_passes {
         changed.clear();
         for k in 0..net.order.len() {

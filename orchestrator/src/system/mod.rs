@@ -29,7 +29,7 @@ use std::sync::{Arc, OnceLock};
 use crate::error::LoadError;
 use crate::results::RowSink;
 use crate::spec::{Algorithm, Isolation, SystemSpec, TableSpec, UnitSpec};
-use crate::table::{TableError, TableUnit};
+use crate::table::{ColumnKind, TableError, TableUnit};
 use crate::unit::{Unit, UnitError, UnitInterface, Value};
 
 use bonds::BondBook;
@@ -41,10 +41,16 @@ use runtime::Network;
 pub trait UnitLoader {
     /// Loads `spec`, whose FMU path resolved against the system file's folder is `fmu_path`.
     fn load(&mut self, spec: &UnitSpec, fmu_path: &Path) -> Result<Box<dyn Unit>, UnitError>;
-    /// Reads the `[[tables]]` entry `spec` from `path` (by default all columns Real, with
-    /// the entry's interpolation); a loader may supply a table read with typed columns.
-    fn load_table(&mut self, spec: &TableSpec, path: &Path) -> Result<TableUnit, TableError> {
-        TableUnit::read(&spec.name, path, spec.interpolation)
+    /// Reads the `[[tables]]` entry `spec` from `path`, each column typed as `kind` says
+    /// (the type of the inputs it drives: Real with the entry's interpolation, or Integer
+    /// or Boolean held between rows); a loader may supply a table it read itself.
+    fn load_table(
+        &mut self,
+        spec: &TableSpec,
+        path: &Path,
+        kind: &ColumnKind<'_>,
+    ) -> Result<TableUnit, TableError> {
+        TableUnit::read_typed(&spec.name, path, kind)
     }
 }
 

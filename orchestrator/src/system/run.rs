@@ -45,6 +45,7 @@ impl System {
             options.stop_time.unwrap_or(ex.stop_time),
             h,
             Some(options.output_interval.or(ex.output_interval).unwrap_or(h)),
+            ex.variable_step.is_none(),
             &mut problems,
         );
         if problems.is_empty() {
@@ -96,7 +97,10 @@ impl System {
         let h = options.step.unwrap_or(ex.step);
         let interval = options.output_interval.or(ex.output_interval).unwrap_or(h);
         let mut problems = Vec::new();
-        check_experiment(start, stop, h, Some(interval), &mut problems);
+        // An interval that is not a whole number of steps is refused by `check_run` (the
+        // command line) and by `build` (the system file); a library caller that sets the
+        // step (the reducer's step ladder) gets the nearest whole number of steps.
+        check_experiment(start, stop, h, Some(interval), false, &mut problems);
         if !problems.is_empty() {
             return Err(RunError::Setup(LoadError::Invalid {
                 origin: self.origin.clone(),

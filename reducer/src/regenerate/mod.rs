@@ -281,13 +281,16 @@ pub fn write_system_file(
         && let Some(toml::Value::Table(experiment)) = doc.get_mut("experiment")
     {
         experiment.insert("step".into(), toml::Value::Float(s.step));
-        // Rows no closer than the step (the recorder rounds to a multiple of it).
+        // The output interval must be a whole multiple of the step: the nearest one (the
+        // rows the run at this step recorded), at least one step.
         if let Some(interval) = experiment
             .get("output_interval")
             .and_then(toml::Value::as_float)
-            && interval < s.step
         {
-            experiment.insert("output_interval".into(), toml::Value::Float(s.step));
+            let steps = (interval / s.step).round().max(1.0);
+            if (interval - steps * s.step).abs() > 1e-9 * interval {
+                experiment.insert("output_interval".into(), toml::Value::Float(steps * s.step));
+            }
         }
     }
     if let Some(toml::Value::Array(tables)) = doc.get_mut("tables") {
