@@ -171,6 +171,9 @@ impl UnitLoader for Loader {
             None => orchestrator::TableUnit::read_typed(&spec.name, path, kind),
         }
     }
+    fn finish(&mut self) {
+        self.fmus.finish();
+    }
 }
 
 pub fn simulate(args: &SimulateArgs, log: &Log) -> Result<(), Failure> {

@@ -18,7 +18,7 @@ pub struct FmuUnit {
     saved: Option<FmuState>,
 }
 
-fn convert(e: ImportError) -> UnitError {
+pub(crate) fn convert(e: ImportError) -> UnitError {
     match e {
         ImportError::Call {
             function,
@@ -52,7 +52,16 @@ fn convert(e: ImportError) -> UnitError {
 impl FmuUnit {
     /// Opens the FMU file and instantiates it under `instance_name`.
     pub fn open(path: &Path, instance_name: &str, logging_on: bool) -> Result<FmuUnit, UnitError> {
-        let fmu = Fmu::open(path).map_err(convert)?;
+        Self::instantiate(Fmu::open(path).map_err(convert)?, instance_name, logging_on)
+    }
+
+    /// Instantiates an opened FMU (one extraction and one loaded library may serve
+    /// several instances, FMI 2.0 section 2.1.5) under `instance_name`.
+    pub fn instantiate(
+        fmu: Fmu,
+        instance_name: &str,
+        logging_on: bool,
+    ) -> Result<FmuUnit, UnitError> {
         let instance = fmu
             .instantiate(instance_name, logging_on)
             .map_err(convert)?;

@@ -264,6 +264,7 @@ impl System {
                 }
             }
         }
+        loader.finish();
         let names: Vec<&str> = spec
             .units
             .iter()

@@ -26,6 +26,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
+use fmu_import::Fmu;
+
 use crate::error::LoadError;
 use crate::results::RowSink;
 use crate::spec::{Algorithm, Isolation, SystemSpec, TableSpec, UnitSpec};
@@ -52,6 +54,9 @@ pub trait UnitLoader {
     ) -> Result<TableUnit, TableError> {
         TableUnit::read_typed(&spec.name, path, kind)
     }
+    /// Every unit and table of one system is loaded: what was kept for sharing between
+    /// them may go.
+    fn finish(&mut self) {}
 }
 
 impl<F: FnMut(&UnitSpec, &Path) -> Result<Box<dyn Unit>, UnitError>> UnitLoader for F {
@@ -69,6 +74,30 @@ pub struct FmuLoader {
     /// FMUs loaded into this process that may be instantiated only once per process:
     /// (GUID, unit name).
     once_only: Vec<(String, String)>,
+    /// The FMUs opened for the system being loaded, by file: units on the same file share
+    /// one extraction and one loaded library. Each instance in a library of its own ran
+    /// the same code from as many copies, which at 16 units thrashed the instruction
+    /// cache (a chain of 16 C FMUs: 84 ns per FMU-step against 25 ns at 4).
+    opened: Vec<(FileKey, Fmu)>,
+}
+
+/// A file as opened: canonical path, inode, length and modification time (a file
+/// rewritten in place, or replaced by a rename, is another file).
+#[derive(Debug, Clone, PartialEq)]
+struct FileKey(PathBuf, u64, u64, Option<std::time::SystemTime>);
+
+impl FileKey {
+    fn of(path: &Path) -> Option<FileKey> {
+        use std::os::unix::fs::MetadataExt;
+        let canonical = std::fs::canonicalize(path).ok()?;
+        let meta = std::fs::metadata(&canonical).ok()?;
+        Some(FileKey(
+            canonical,
+            meta.ino(),
+            meta.len(),
+            meta.modified().ok(),
+        ))
+    }
 }
 
 impl FmuLoader {
@@ -77,7 +106,23 @@ impl FmuLoader {
         FmuLoader {
             logging_on,
             once_only: Vec::new(),
+            opened: Vec::new(),
         }
+    }
+
+    /// The FMU at `path`, opened once per system (see `opened`).
+    fn open_shared(&mut self, path: &Path) -> Result<Fmu, UnitError> {
+        let key = FileKey::of(path);
+        if let Some(key) = &key
+            && let Some((_, fmu)) = self.opened.iter().find(|(k, _)| k == key)
+        {
+            return Ok(fmu.clone());
+        }
+        let fmu = Fmu::open(path).map_err(crate::fmu_unit::convert)?;
+        if let Some(key) = key {
+            self.opened.push((key, fmu.clone()));
+        }
+        Ok(fmu)
     }
 }
 
@@ -91,7 +136,8 @@ impl UnitLoader for FmuLoader {
             };
             return isolator.load(spec, fmu_path, self.logging_on);
         }
-        let unit = crate::FmuUnit::open(fmu_path, &spec.name, self.logging_on)?;
+        let fmu = self.open_shared(fmu_path)?;
+        let unit = crate::FmuUnit::instantiate(fmu, &spec.name, self.logging_on)?;
         let md = unit.description();
         if md
             .co_simulation
@@ -107,6 +153,10 @@ impl UnitLoader for FmuLoader {
             self.once_only.push((md.guid.clone(), spec.name.clone()));
         }
         Ok(Box::new(unit))
+    }
+    fn finish(&mut self) {
+        // The units hold their FMUs; the extraction goes with the last of them.
+        self.opened.clear();
     }
 }
 
