@@ -628,3 +628,56 @@ fn output_intervals_are_whole_steps_and_the_default_follows_the_step_like_fmpy()
         stderr(&o)
     );
 }
+
+/// Issue 27 (master cost): every unit on the same FMU file had an extraction and a loaded
+/// copy of the library of its own; 16 copies of the same code thrashed the instruction
+/// cache (84 ns per FMU-step at 16 units against 25 ns at 4). Units on one file now share
+/// one library (FMI 2.0 section 2.1.5: an FMU not declaring
+/// canBeInstantiatedOnlyOncePerProcess may be instantiated several times in a process),
+/// each instance still its own: a chain passes the values along as before.
+#[test]
+fn units_on_one_fmu_file_share_its_library_and_keep_their_own_values() {
+    let d = with_feedthrough();
+    std::fs::write(d.path().join("drive.csv"), "time,x\n0,0\n1,1\n").unwrap();
+    std::fs::write(
+        d.path().join("system.toml"),
+        r#"
+[experiment]
+stop_time = 1
+step = 0.25
+[[units]]
+name = "F0"
+fmu = "feedthrough.fmu"
+[[units]]
+name = "F1"
+fmu = "feedthrough.fmu"
+parameters = { Float64_fixed_parameter = 3.0 }
+[[units]]
+name = "F2"
+fmu = "feedthrough.fmu"
+[[tables]]
+name = "drive"
+file = "drive.csv"
+[[connections]]
+from = "drive.x"
+to = "F0.Float64_continuous_input"
+[[connections]]
+from = "F0.Float64_continuous_output"
+to = "F1.Float64_continuous_input"
+[[connections]]
+from = "F1.Float64_continuous_output"
+to = "F2.Float64_continuous_input"
+[record]
+variables = ["F0.instances", "F2.Float64_continuous_output", "F0.Float64_fixed_parameter", "F1.Float64_fixed_parameter"]
+"#,
+    )
+    .unwrap();
+    let o = proper(&["run", "system.toml", "--out", "out"], d.path());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (h, r) = rows(&d.path().join("out/results.csv"));
+    let last = r.last().unwrap();
+    assert_eq!(last[column(&h, "F0.instances")], "3", "one library, three instances");
+    assert_eq!(num(&last[column(&h, "F2.Float64_continuous_output")]), 0.75);
+    assert_eq!(num(&last[column(&h, "F0.Float64_fixed_parameter")]), 0.0);
+    assert_eq!(num(&last[column(&h, "F1.Float64_fixed_parameter")]), 3.0);
+}

@@ -16,6 +16,8 @@
  *   and, for k < FEED_EXTRA, of each type: vr 100+k <t>_in_k -> vr 200+k <t>_out_k
  *   (String inputs copied into the FMU's own buffers when set, as third-party FMUs do).
  *   Real vr 7 time: the time reached.
+ *   Integer vr 5 instances: the instances alive in this loaded copy of the library (a
+ *   host that loads one library for several instances shows more than 1).
  */
 #include <stddef.h>
 #include <stdio.h>
@@ -40,6 +42,9 @@ typedef struct {
     char name[64];
     const fmi2CallbackFunctions *cb;
 } Feed;
+
+/* Instances alive in this copy of the library. */
+static int live = 0;
 
 static fmi2Status bad(Feed *f, const char *function, fmi2ValueReference vr) {
     f->cb->logger(f->cb->componentEnvironment, f->name, fmi2Error, "logStatusError",
@@ -73,10 +78,14 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     snprintf(f->name, sizeof f->name, "%s", name);
     f->cb = cb;
     defaults(f);
+    live += 1;
     return f;
 }
 
-EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    if (c) live -= 1;
+    free(c);
+}
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real start,
                                       fmi2Boolean stopDefined, fmi2Real stop) {
     (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
@@ -138,6 +147,7 @@ EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[],
         switch (vr[i]) {
         case 1: case 2: v[i] = f->i32; break;
         case 3: case 4: v[i] = f->enumeration; break;
+        case 5: v[i] = live; break;
         default:
             if ((k = extra(vr[i], IN0)) < 0 && (k = extra(vr[i], OUT0)) < 0) return bad(f, "fmi2GetInteger", vr[i]);
             v[i] = f->i[k];

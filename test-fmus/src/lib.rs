@@ -10,7 +10,8 @@
 //! [`write_feedthrough`]: the "Feedthrough" FMU (`c/feedthrough.c`), modelled on the
 //! Modelica Reference FMUs' Feedthrough: an input of every base type (Enumeration
 //! included, values 1 and 2 only) passed to an output of the same type, and
-//! [`FEED_EXTRA`] more input/output pairs of each type (String included).
+//! [`FEED_EXTRA`] more input/output pairs of each type (String included); its `instances`
+//! output counts the instances alive in its loaded library.
 //!
 //! [`write_faulty`]: the "Faulty" FMU (`c/faulty.c`): embedded-style C with its state in
 //! globals (so `canBeInstantiatedOnlyOncePerProcess`, FMI 2.0 section 4.3.1), an
@@ -192,6 +193,7 @@ pub fn feedthrough_description() -> String {
         ("Int32_output".into(), 2, "output", "discrete", "<Integer/>".into()),
         ("Enumeration_input".into(), 3, "input", "discrete", "<Enumeration declaredType=\"Option\" start=\"1\"/>".into()),
         ("Enumeration_output".into(), 4, "output", "discrete", "<Enumeration declaredType=\"Option\"/>".into()),
+        ("instances".into(), 5, "output", "discrete", "<Integer/>".into()),
         ("Boolean_input".into(), 1, "input", "discrete", "<Boolean start=\"false\"/>".into()),
         ("Boolean_output".into(), 2, "output", "discrete", "<Boolean/>".into()),
         ("String_parameter".into(), 1, "parameter", "fixed", "<String start=\"Set me!\"/>".into()),

@@ -68,11 +68,12 @@ fn bench_fmus() -> [BenchFmu; 2] {
     ]
 }
 
-/// The three contenders.
+/// The contenders (`Baseline`: another build of `proper`, with `--baseline PATH`).
 #[derive(Clone, Copy)]
 enum Contender {
     CLoop,
     Proper,
+    Baseline,
     Fmpy,
 }
 
@@ -80,6 +81,7 @@ struct Tools {
     dir: PathBuf,
     host_loop: PathBuf,
     proper: PathBuf,
+    baseline: Option<PathBuf>,
     python: PathBuf,
     fmpy_script: PathBuf,
 }
@@ -104,13 +106,16 @@ fn one_run(tools: &Tools, fmu: &BenchFmu, who: Contender, n: usize, steps: usize
                 .args([n.to_string(), steps.to_string(), STEP.to_string()])
                 .args([fmu.input.1.to_string(), fmu.output.1.to_string()]);
         }
-        Contender::Proper => {
+        Contender::Proper | Contender::Baseline => {
             let system = write_chain(&tools.dir, fmu, n, steps)?;
             let out = tools
                 .dir
                 .join("runs")
                 .join(format!("{}-chain-{n}", fmu.name));
-            cmd = Command::new(&tools.proper);
+            cmd = Command::new(match (who, &tools.baseline) {
+                (Contender::Baseline, Some(b)) => b,
+                _ => &tools.proper,
+            });
             cmd.arg("run")
                 .arg(system)
                 .args(["--quiet", "--force", "--out"])
@@ -228,6 +233,7 @@ fn prepare(fmpy: bool) -> Result<Tools> {
         dir,
         host_loop,
         proper,
+        baseline: None,
         python,
         fmpy_script: root.join("xtask/bench/fmpy_chain.py"),
     })
@@ -236,34 +242,51 @@ fn prepare(fmpy: bool) -> Result<Tools> {
 /// The benchmark: every FMU's chains under the three contenders, one table; `--without-fmpy`
 /// leaves fmpy out (for profiling rounds: fmpy's runs take most of the time).
 pub(crate) fn bench_master(args: &[String]) -> Result<()> {
-    let fmpy = match args {
-        [] => true,
-        [a] if a == "--without-fmpy" => false,
-        _ => bail!("usage: cargo xtask bench-master [--without-fmpy]"),
-    };
-    let tools = prepare(fmpy)?;
+    let mut fmpy = true;
+    let mut baseline = None;
+    let mut rest = args.iter();
+    while let Some(a) = rest.next() {
+        match (a.as_str(), rest.clone().next()) {
+            ("--without-fmpy", _) => fmpy = false,
+            ("--baseline", Some(path)) => {
+                baseline = Some(PathBuf::from(path));
+                rest.next();
+            }
+            _ => bail!("usage: cargo xtask bench-master [--without-fmpy] [--baseline PROPER]"),
+        }
+    }
+    let mut tools = prepare(fmpy)?;
+    tools.baseline = baseline;
     println!(
         "chains of N C FMUs, one Real per link, step {STEP} s; ns per FMU-step = (t(2n) - t(n)) / (n N),"
     );
     println!(
         "t the process CPU time, fastest of {ROUNDS} runs of each length, side by side:"
     );
+    if let Some(b) = &tools.baseline {
+        println!("baseline: {} (the same runs, right after proper's)", b.display());
+    }
     println!(
-        "{:>12}  {:>4}  {:>10}  {:>10}  {:>12}  {:>8}  {:>11}",
-        "FMU", "N", "C loop", "proper run", "fmpy SSP", "proper/C", "fmpy/proper"
+        "{:>17}  {:>4}  {:>10}  {:>10}  {:>10}  {:>12}  {:>8}  {:>11}",
+        "FMU", "N", "C loop", "proper run", "baseline", "fmpy SSP", "proper/C", "fmpy/proper"
     );
     let mut worst = (0.0f64, f64::INFINITY);
     for fmu in bench_fmus() {
         for n in CHAINS {
             let c = per_fmu_step(&tools, &fmu, Contender::CLoop, n, NATIVE_FMU_STEPS)?;
             let p = per_fmu_step(&tools, &fmu, Contender::Proper, n, NATIVE_FMU_STEPS)?;
+            let b = if tools.baseline.is_some() {
+                per_fmu_step(&tools, &fmu, Contender::Baseline, n, NATIVE_FMU_STEPS)?
+            } else {
+                f64::NAN
+            };
             let f = if fmpy {
                 per_fmu_step(&tools, &fmu, Contender::Fmpy, n, FMPY_FMU_STEPS)?
             } else {
                 f64::NAN
             };
             println!(
-                "{:>12}  {n:>4}  {c:>10.1}  {p:>10.1}  {f:>12.0}  {:>8.2}  {:>11.0}",
+                "{:>17}  {n:>4}  {c:>10.1}  {p:>10.1}  {b:>10.1}  {f:>12.0}  {:>8.2}  {:>11.0}",
                 format!(
                     "{} ({})",
                     fmu.name,

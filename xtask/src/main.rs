@@ -460,7 +460,7 @@ const USAGE: &str = "usage:
   cargo xtask truck    main job: class VI truck co-simulated, ranked, reduced (with and without --preserve-dissipation), tuned, compared -> target/class6-truck/
   cargo xtask bench    truck real-time factor and activity-bookkeeping cost, measured side by side
   cargo xtask bench-layer   per-step cost of the Drivetrain and VehiclePitch on the energy layer vs the hand-written units, side by side
-  cargo xtask bench-master [--without-fmpy]  ns per FMU-step on chains of 1, 4, 16 C FMUs (Wide, Feedthrough): proper run, a bare C loop and fmpy side by side
+  cargo xtask bench-master [--without-fmpy] [--baseline PROPER]  ns per FMU-step on chains of 1, 4, 16 C FMUs (Wide, Feedthrough): proper run, a bare C loop and fmpy side by side
   cargo xtask kernels  rewrite the compiled kernels (models/{drivetrain,vehicle-pitch}/src/kernels/) after a structure change, and check them
   cargo xtask golden   rewrite tests/golden/class6-truck.json (the truck's headline numbers) after a deliberate physics change
   cargo xtask fmus     build and package every model into target/fmus/
