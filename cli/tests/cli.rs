@@ -703,11 +703,10 @@ fn a_bond_with_a_wrong_power_sign_is_printed_as_a_warning() {
         serde_json::from_str(&std::fs::read_to_string(d.path().join("out/summary.json")).unwrap())
             .unwrap();
     assert!(
-        summary["warnings"]
-            .as_array()
+        summary["warnings"].as_array().unwrap().iter().any(|w| w
+            .as_str()
             .unwrap()
-            .iter()
-            .any(|w| w.as_str().unwrap().starts_with("bond 'crankshaft': residual")),
+            .starts_with("bond 'crankshaft': residual")),
         "{summary}"
     );
 }

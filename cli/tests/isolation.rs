@@ -236,7 +236,13 @@ fn isolate_before_the_system_file_leaves_the_file_alone() {
     assert_eq!(case.summary("all")["status"], "ok");
     let o = case.run(&["run", "--isolate=Faulty", "system.toml", "--out", "one"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = case.run(&["run", "--isolate=Faulty,Wide", "system.toml", "--out", "two"]);
+    let o = case.run(&[
+        "run",
+        "--isolate=Faulty,Wide",
+        "system.toml",
+        "--out",
+        "two",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = case.run(&["run", "system.toml", "--isolate", "Faulty", "--out", "old"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -245,7 +251,10 @@ fn isolate_before_the_system_file_leaves_the_file_alone() {
         "{}",
         stderr(&o)
     );
-    assert!(!case.dir.path().join("old").exists(), "refused before writing");
+    assert!(
+        !case.dir.path().join("old").exists(),
+        "refused before writing"
+    );
     assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
 }
 

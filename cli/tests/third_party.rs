@@ -479,10 +479,13 @@ fn simulate_drives_an_enumeration_input_with_the_csv_values() {
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let (h, r) = rows(&d.path().join("out.csv"));
-    let at = |t: f64, name: &str| {
-        r.iter().find(|x| num(&x[0]) == t).unwrap()[column(&h, name)].clone()
-    };
-    for (t, e, i, b) in [(0.0, "2", "3", "1"), (0.5, "2", "3", "1"), (1.5, "1", "-4", "0")] {
+    let at =
+        |t: f64, name: &str| r.iter().find(|x| num(&x[0]) == t).unwrap()[column(&h, name)].clone();
+    for (t, e, i, b) in [
+        (0.0, "2", "3", "1"),
+        (0.5, "2", "3", "1"),
+        (1.5, "1", "-4", "0"),
+    ] {
         assert_eq!(at(t, "Enumeration_output"), e, "t = {t}");
         assert_eq!(at(t, "Int32_output"), i, "t = {t}");
         assert_eq!(at(t, "Boolean_output"), b, "t = {t}");
@@ -551,11 +554,14 @@ variables = ["F.Float64_continuous_output", "F.Int32_output", "F.Enumeration_out
     let o = proper(&["run", "system.toml", "--out", "out"], d.path());
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let (h, r) = rows(&d.path().join("out/results.csv"));
-    let at = |t: f64, name: &str| {
-        r.iter().find(|x| num(&x[0]) == t).unwrap()[column(&h, name)].clone()
-    };
+    let at =
+        |t: f64, name: &str| r.iter().find(|x| num(&x[0]) == t).unwrap()[column(&h, name)].clone();
     // The row at t holds the outputs of the step from t - h: the inputs at t - h.
-    assert_eq!(num(&at(1.0, "F.Float64_continuous_output")), 1.0, "Real: linear");
+    assert_eq!(
+        num(&at(1.0, "F.Float64_continuous_output")),
+        1.0,
+        "Real: linear"
+    );
     assert_eq!(at(0.0, "F.Enumeration_output"), "2");
     assert_eq!(at(1.0, "F.Int32_output"), "1", "Integer: held until t = 1");
     assert_eq!(at(1.5, "F.Int32_output"), "5");
@@ -586,7 +592,14 @@ fn output_intervals_are_whole_steps_and_the_default_follows_the_step_like_fmpy()
         proper(&args, d.path())
     };
     let o = sim(
-        &["--stop-time", "3", "--step", "0.3", "--output-interval", "0.25"],
+        &[
+            "--stop-time",
+            "3",
+            "--step",
+            "0.3",
+            "--output-interval",
+            "0.25",
+        ],
         "a.csv",
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -598,11 +611,22 @@ fn output_intervals_are_whole_steps_and_the_default_follows_the_step_like_fmpy()
         stderr(&o)
     );
     let o = sim(
-        &["--stop-time", "3", "--step", "0.3", "--output-interval", "0.5"],
+        &[
+            "--stop-time",
+            "3",
+            "--step",
+            "0.3",
+            "--output-interval",
+            "0.5",
+        ],
         "a.csv",
     );
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("use an output interval of 0.3 or 0.6 s"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("use an output interval of 0.3 or 0.6 s"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!d.path().join("a.csv").exists(), "refused before writing");
     // The DefaultExperiment's step 0.1 over 200 s: 2000 steps, so rows every 0.2 s.
     let o = sim(&["--stop-time", "200"], "b.csv");
@@ -676,7 +700,11 @@ variables = ["F0.instances", "F2.Float64_continuous_output", "F0.Float64_fixed_p
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let (h, r) = rows(&d.path().join("out/results.csv"));
     let last = r.last().unwrap();
-    assert_eq!(last[column(&h, "F0.instances")], "3", "one library, three instances");
+    assert_eq!(
+        last[column(&h, "F0.instances")],
+        "3",
+        "one library, three instances"
+    );
     assert_eq!(num(&last[column(&h, "F2.Float64_continuous_output")]), 0.75);
     assert_eq!(num(&last[column(&h, "F0.Float64_fixed_parameter")]), 0.0);
     assert_eq!(num(&last[column(&h, "F1.Float64_fixed_parameter")]), 3.0);

@@ -182,21 +182,111 @@ pub fn feedthrough_binary() -> &'static [u8] {
 pub fn feedthrough_description() -> String {
     // (name, vr, causality, variability, type element)
     let mut vars: Vec<(String, usize, &str, &str, String)> = vec![
-        ("Float64_fixed_parameter".into(), 1, "parameter", "fixed", "<Real start=\"0\"/>".into()),
-        ("Float64_tunable_parameter".into(), 2, "parameter", "tunable", "<Real start=\"0\"/>".into()),
-        ("Float64_continuous_input".into(), 3, "input", "continuous", "<Real start=\"0\"/>".into()),
-        ("Float64_continuous_output".into(), 4, "output", "continuous", "<Real/>".into()),
-        ("Float64_discrete_input".into(), 5, "input", "discrete", "<Real start=\"0\"/>".into()),
-        ("Float64_discrete_output".into(), 6, "output", "discrete", "<Real/>".into()),
-        ("time_reached".into(), 7, "output", "continuous", "<Real unit=\"s\"/>".into()),
-        ("Int32_input".into(), 1, "input", "discrete", "<Integer start=\"0\"/>".into()),
-        ("Int32_output".into(), 2, "output", "discrete", "<Integer/>".into()),
-        ("Enumeration_input".into(), 3, "input", "discrete", "<Enumeration declaredType=\"Option\" start=\"1\"/>".into()),
-        ("Enumeration_output".into(), 4, "output", "discrete", "<Enumeration declaredType=\"Option\"/>".into()),
-        ("instances".into(), 5, "output", "discrete", "<Integer/>".into()),
-        ("Boolean_input".into(), 1, "input", "discrete", "<Boolean start=\"false\"/>".into()),
-        ("Boolean_output".into(), 2, "output", "discrete", "<Boolean/>".into()),
-        ("String_parameter".into(), 1, "parameter", "fixed", "<String start=\"Set me!\"/>".into()),
+        (
+            "Float64_fixed_parameter".into(),
+            1,
+            "parameter",
+            "fixed",
+            "<Real start=\"0\"/>".into(),
+        ),
+        (
+            "Float64_tunable_parameter".into(),
+            2,
+            "parameter",
+            "tunable",
+            "<Real start=\"0\"/>".into(),
+        ),
+        (
+            "Float64_continuous_input".into(),
+            3,
+            "input",
+            "continuous",
+            "<Real start=\"0\"/>".into(),
+        ),
+        (
+            "Float64_continuous_output".into(),
+            4,
+            "output",
+            "continuous",
+            "<Real/>".into(),
+        ),
+        (
+            "Float64_discrete_input".into(),
+            5,
+            "input",
+            "discrete",
+            "<Real start=\"0\"/>".into(),
+        ),
+        (
+            "Float64_discrete_output".into(),
+            6,
+            "output",
+            "discrete",
+            "<Real/>".into(),
+        ),
+        (
+            "time_reached".into(),
+            7,
+            "output",
+            "continuous",
+            "<Real unit=\"s\"/>".into(),
+        ),
+        (
+            "Int32_input".into(),
+            1,
+            "input",
+            "discrete",
+            "<Integer start=\"0\"/>".into(),
+        ),
+        (
+            "Int32_output".into(),
+            2,
+            "output",
+            "discrete",
+            "<Integer/>".into(),
+        ),
+        (
+            "Enumeration_input".into(),
+            3,
+            "input",
+            "discrete",
+            "<Enumeration declaredType=\"Option\" start=\"1\"/>".into(),
+        ),
+        (
+            "Enumeration_output".into(),
+            4,
+            "output",
+            "discrete",
+            "<Enumeration declaredType=\"Option\"/>".into(),
+        ),
+        (
+            "instances".into(),
+            5,
+            "output",
+            "discrete",
+            "<Integer/>".into(),
+        ),
+        (
+            "Boolean_input".into(),
+            1,
+            "input",
+            "discrete",
+            "<Boolean start=\"false\"/>".into(),
+        ),
+        (
+            "Boolean_output".into(),
+            2,
+            "output",
+            "discrete",
+            "<Boolean/>".into(),
+        ),
+        (
+            "String_parameter".into(),
+            1,
+            "parameter",
+            "fixed",
+            "<String start=\"Set me!\"/>".into(),
+        ),
     ];
     for (t, element, start) in [
         ("r", "Real", " start=\"0\""),
@@ -206,8 +296,20 @@ pub fn feedthrough_description() -> String {
     ] {
         let variability = if t == "r" { "continuous" } else { "discrete" };
         for k in 0..FEED_EXTRA {
-            vars.push((format!("{t}_in_{k}"), 100 + k, "input", variability, format!("<{element}{start}/>")));
-            vars.push((format!("{t}_out_{k}"), 200 + k, "output", variability, format!("<{element}/>")));
+            vars.push((
+                format!("{t}_in_{k}"),
+                100 + k,
+                "input",
+                variability,
+                format!("<{element}{start}/>"),
+            ));
+            vars.push((
+                format!("{t}_out_{k}"),
+                200 + k,
+                "output",
+                variability,
+                format!("<{element}/>"),
+            ));
         }
     }
     let mut xml = String::new();
@@ -256,7 +358,12 @@ pub fn feedthrough_description() -> String {
 
 /// Writes the Feedthrough FMU to `path`.
 pub fn write_feedthrough(path: &Path) -> std::io::Result<()> {
-    write_fmu(path, &feedthrough_description(), "feedthrough", FEEDTHROUGH_SO)
+    write_fmu(
+        path,
+        &feedthrough_description(),
+        "feedthrough",
+        FEEDTHROUGH_SO,
+    )
 }
 
 /// The faults the Faulty FMU can be asked for (its `fault` parameter).

@@ -277,7 +277,8 @@ fn a_table_fmu_without_its_resource_location_says_so() {
     let o = report.get("instantiate_null_resources");
     assert_eq!(o.status, ERROR, "{o:?}");
     assert!(
-        o.message.contains("the resource location is missing (fmuResourceLocation is null)")
+        o.message
+            .contains("the resource location is missing (fmuResourceLocation is null)")
             && o.message.contains("proper-baked.txt")
             && !o.message.contains("GUID mismatch"),
         "{o:?}"

@@ -207,11 +207,7 @@ fn per_fmu_step(
 fn prepare(fmpy: bool) -> Result<Tools> {
     let root = workspace_root();
     let proper = proper_binary(&root)?;
-    let python = if fmpy {
-        venv(&root)?
-    } else {
-        PathBuf::new()
-    };
+    let python = if fmpy { venv(&root)? } else { PathBuf::new() };
     let dir = target_dir(&root).join("bench-master");
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     test_fmus::write_wide(&fmu_files(&dir, &bench_fmus()[0]).0)?;
@@ -260,11 +256,12 @@ pub(crate) fn bench_master(args: &[String]) -> Result<()> {
     println!(
         "chains of N C FMUs, one Real per link, step {STEP} s; ns per FMU-step = (t(2n) - t(n)) / (n N),"
     );
-    println!(
-        "t the process CPU time, fastest of {ROUNDS} runs of each length, side by side:"
-    );
+    println!("t the process CPU time, fastest of {ROUNDS} runs of each length, side by side:");
     if let Some(b) = &tools.baseline {
-        println!("baseline: {} (the same runs, right after proper's)", b.display());
+        println!(
+            "baseline: {} (the same runs, right after proper's)",
+            b.display()
+        );
     }
     println!(
         "{:>17}  {:>4}  {:>10}  {:>10}  {:>10}  {:>12}  {:>8}  {:>11}",

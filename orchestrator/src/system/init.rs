@@ -75,8 +75,9 @@ fn settle(net: &mut Network, start: f64) -> Result<(), RunError> {
     // first, so the first pass already sets each driven input to the table's value and not
     // to an empty buffer's 0 (an illegal value for many Enumeration inputs).
     for rt in net.units.iter_mut().filter(|u| u.is_table) {
-        rt.get_outputs()
-            .map_err(|e| RunError::Init(rt.failure(start, "getting outputs at initialization", e)))?;
+        rt.get_outputs().map_err(|e| {
+            RunError::Init(rt.failure(start, "getting outputs at initialization", e))
+        })?;
     }
     for pass in 0..=max_passes {
         changed.clear();
