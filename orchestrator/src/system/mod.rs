@@ -137,20 +137,22 @@ impl UnitLoader for FmuLoader {
             return isolator.load(spec, fmu_path, self.logging_on);
         }
         let fmu = self.open_shared(fmu_path)?;
-        let unit = crate::FmuUnit::instantiate(fmu, &spec.name, self.logging_on)?;
-        let md = unit.description();
-        if md
+        let md = fmu.description();
+        let once_only = md
             .co_simulation
             .as_ref()
             .and_then(|c| c.can_be_instantiated_only_once_per_process)
-            .unwrap_or(false)
-        {
-            if let Some((_, first)) = self.once_only.iter().find(|(g, _)| *g == md.guid) {
-                return Err(UnitError::error(format!(
-                    "the FMU declares canBeInstantiatedOnlyOncePerProcess (FMI 2.0 section 4.3.1: \"the FMUs must be instantiated in different processes\") and unit '{first}' already runs it in this process; set isolation = \"process\" on this unit"
-                )));
-            }
-            self.once_only.push((md.guid.clone(), spec.name.clone()));
+            .unwrap_or(false);
+        let guid = md.guid.clone();
+        // Refused before instantiating, which the FMU itself may not survive.
+        if once_only && let Some((_, first)) = self.once_only.iter().find(|(g, _)| *g == guid) {
+            return Err(UnitError::error(format!(
+                "the FMU declares canBeInstantiatedOnlyOncePerProcess (FMI 2.0 section 4.3.1: \"the FMUs must be instantiated in different processes\") and unit '{first}' already runs it in this process; set isolation = \"process\" on this unit"
+            )));
+        }
+        let unit = crate::FmuUnit::instantiate(fmu, &spec.name, self.logging_on)?;
+        if once_only {
+            self.once_only.push((guid, spec.name.clone()));
         }
         Ok(Box::new(unit))
     }
