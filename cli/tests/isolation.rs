@@ -231,7 +231,16 @@ fn isolating_an_unknown_unit_or_a_timeout_without_isolation_is_refused() {
 #[test]
 fn isolate_before_the_system_file_leaves_the_file_alone() {
     let case = Case::new("none", "");
-    let o = case.run(&["run", "--isolate", "system.toml", "--out", "all"]);
+    // (--step-timeout is refused unless some unit is isolated.)
+    let o = case.run(&[
+        "run",
+        "--isolate",
+        "system.toml",
+        "--step-timeout",
+        "30",
+        "--out",
+        "all",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(case.summary("all")["status"], "ok");
     let o = case.run(&["run", "--isolate=Faulty", "system.toml", "--out", "one"]);
