@@ -26,10 +26,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
+use fmu_import::Fmu;
+
 use crate::error::LoadError;
 use crate::results::RowSink;
 use crate::spec::{Algorithm, Isolation, SystemSpec, TableSpec, UnitSpec};
-use crate::table::{TableError, TableUnit};
+use crate::table::{ColumnKind, TableError, TableUnit};
 use crate::unit::{Unit, UnitError, UnitInterface, Value};
 
 use bonds::BondBook;
@@ -41,11 +43,20 @@ use runtime::Network;
 pub trait UnitLoader {
     /// Loads `spec`, whose FMU path resolved against the system file's folder is `fmu_path`.
     fn load(&mut self, spec: &UnitSpec, fmu_path: &Path) -> Result<Box<dyn Unit>, UnitError>;
-    /// Reads the `[[tables]]` entry `spec` from `path` (by default all columns Real, with
-    /// the entry's interpolation); a loader may supply a table read with typed columns.
-    fn load_table(&mut self, spec: &TableSpec, path: &Path) -> Result<TableUnit, TableError> {
-        TableUnit::read(&spec.name, path, spec.interpolation)
+    /// Reads the `[[tables]]` entry `spec` from `path`, each column typed as `kind` says
+    /// (the type of the inputs it drives: Real with the entry's interpolation, or Integer
+    /// or Boolean held between rows); a loader may supply a table it read itself.
+    fn load_table(
+        &mut self,
+        spec: &TableSpec,
+        path: &Path,
+        kind: &ColumnKind<'_>,
+    ) -> Result<TableUnit, TableError> {
+        TableUnit::read_typed(&spec.name, path, kind)
     }
+    /// Every unit and table of one system is loaded: what was kept for sharing between
+    /// them may go.
+    fn finish(&mut self) {}
 }
 
 impl<F: FnMut(&UnitSpec, &Path) -> Result<Box<dyn Unit>, UnitError>> UnitLoader for F {
@@ -63,6 +74,30 @@ pub struct FmuLoader {
     /// FMUs loaded into this process that may be instantiated only once per process:
     /// (GUID, unit name).
     once_only: Vec<(String, String)>,
+    /// The FMUs opened for the system being loaded, by file: units on the same file share
+    /// one extraction and one loaded library. Each instance in a library of its own ran
+    /// the same code from as many copies, which at 16 units thrashed the instruction
+    /// cache (a chain of 16 C FMUs: 84 ns per FMU-step against 25 ns at 4).
+    opened: Vec<(FileKey, Fmu)>,
+}
+
+/// A file as opened: canonical path, inode, length and modification time (a file
+/// rewritten in place, or replaced by a rename, is another file).
+#[derive(Debug, Clone, PartialEq)]
+struct FileKey(PathBuf, u64, u64, Option<std::time::SystemTime>);
+
+impl FileKey {
+    fn of(path: &Path) -> Option<FileKey> {
+        use std::os::unix::fs::MetadataExt;
+        let canonical = std::fs::canonicalize(path).ok()?;
+        let meta = std::fs::metadata(&canonical).ok()?;
+        Some(FileKey(
+            canonical,
+            meta.ino(),
+            meta.len(),
+            meta.modified().ok(),
+        ))
+    }
 }
 
 impl FmuLoader {
@@ -71,7 +106,23 @@ impl FmuLoader {
         FmuLoader {
             logging_on,
             once_only: Vec::new(),
+            opened: Vec::new(),
         }
+    }
+
+    /// The FMU at `path`, opened once per system (see `opened`).
+    fn open_shared(&mut self, path: &Path) -> Result<Fmu, UnitError> {
+        let key = FileKey::of(path);
+        if let Some(key) = &key
+            && let Some((_, fmu)) = self.opened.iter().find(|(k, _)| k == key)
+        {
+            return Ok(fmu.clone());
+        }
+        let fmu = Fmu::open(path).map_err(crate::fmu_unit::convert)?;
+        if let Some(key) = key {
+            self.opened.push((key, fmu.clone()));
+        }
+        Ok(fmu)
     }
 }
 
@@ -85,22 +136,29 @@ impl UnitLoader for FmuLoader {
             };
             return isolator.load(spec, fmu_path, self.logging_on);
         }
-        let unit = crate::FmuUnit::open(fmu_path, &spec.name, self.logging_on)?;
-        let md = unit.description();
-        if md
+        let fmu = self.open_shared(fmu_path)?;
+        let md = fmu.description();
+        let once_only = md
             .co_simulation
             .as_ref()
             .and_then(|c| c.can_be_instantiated_only_once_per_process)
-            .unwrap_or(false)
-        {
-            if let Some((_, first)) = self.once_only.iter().find(|(g, _)| *g == md.guid) {
-                return Err(UnitError::error(format!(
-                    "the FMU declares canBeInstantiatedOnlyOncePerProcess (FMI 2.0 section 4.3.1: \"the FMUs must be instantiated in different processes\") and unit '{first}' already runs it in this process; set isolation = \"process\" on this unit"
-                )));
-            }
-            self.once_only.push((md.guid.clone(), spec.name.clone()));
+            .unwrap_or(false);
+        let guid = md.guid.clone();
+        // Refused before instantiating, which the FMU itself may not survive.
+        if once_only && let Some((_, first)) = self.once_only.iter().find(|(g, _)| *g == guid) {
+            return Err(UnitError::error(format!(
+                "the FMU declares canBeInstantiatedOnlyOncePerProcess (FMI 2.0 section 4.3.1: \"the FMUs must be instantiated in different processes\") and unit '{first}' already runs it in this process; set isolation = \"process\" on this unit"
+            )));
+        }
+        let unit = crate::FmuUnit::instantiate(fmu, &spec.name, self.logging_on)?;
+        if once_only {
+            self.once_only.push((guid, spec.name.clone()));
         }
         Ok(Box::new(unit))
+    }
+    fn finish(&mut self) {
+        // The units hold their FMUs; the extraction goes with the last of them.
+        self.opened.clear();
     }
 }
 
