@@ -9,7 +9,7 @@ use orchestrator::{Isolation, System, Value};
 
 use crate::output;
 
-/// An error with its exit code.
+/// An error with its exit code: what every subcommand returns.
 pub struct Failure {
     pub code: u8,
     pub message: String,
@@ -36,12 +36,9 @@ pub fn load_failure(e: orchestrator::LoadError) -> Failure {
     }
 }
 
-impl From<crate::reduce_cmd::Failure> for Failure {
-    fn from(f: crate::reduce_cmd::Failure) -> Self {
-        Failure {
-            code: f.code,
-            message: f.message,
-        }
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
     }
 }
 

@@ -10,7 +10,8 @@ use reducer::Scenario;
 use reducer::comparison::{self, Candidate, CompareOptions, FigureRequest, parse_labelled};
 use reducer::report::{display_unit, speedup_text};
 
-use crate::reduce_cmd::{Failure, RunArgs, bad, emit, outln, settings};
+use crate::common::{Failure, bad};
+use crate::reduce_cmd::{RunArgs, emit, outln, settings};
 
 /// `proper compare`.
 #[derive(Args, Debug)]

@@ -29,7 +29,7 @@ use clap::{Parser, Subcommand};
 /// The output-folder policy every verb shares.
 pub(crate) use orchestrator::output_dir as output;
 
-use common::{Failure, Log};
+use common::Log;
 
 const EXIT_CODES: &str = "Exit codes:
   0    success (also when an FMU ended the simulation itself before the stop time)
@@ -240,18 +240,10 @@ fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args, &log),
         Command::Plot(args) => plot_cmd::plot(args),
         Command::ExportSsp(args) => export_cmd::export(args),
-        Command::Activity(args) => reduce_cmd::activity(args)
-            .map(|_| ())
-            .map_err(Failure::from),
-        Command::Reduce(args) => reduce_cmd::reduce(args, log.quiet)
-            .map(|_| ())
-            .map_err(Failure::from),
-        Command::Compare(args) => compare_cmd::compare(args, log.quiet)
-            .map(|_| ())
-            .map_err(Failure::from),
-        Command::Tune(args) => reduce_cmd::tune(args, log.quiet)
-            .map(|_| ())
-            .map_err(Failure::from),
+        Command::Activity(args) => reduce_cmd::activity(args).map(|_| ()),
+        Command::Reduce(args) => reduce_cmd::reduce(args, log.quiet).map(|_| ()),
+        Command::Compare(args) => compare_cmd::compare(args, log.quiet).map(|_| ()),
+        Command::Tune(args) => reduce_cmd::tune(args, log.quiet).map(|_| ()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

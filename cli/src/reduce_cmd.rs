@@ -6,9 +6,10 @@ use std::process::ExitCode;
 
 use clap::Args;
 use orchestrator::Value;
-use orchestrator::output_dir::{self as output, OutputError};
+use orchestrator::output_dir as output;
 use reducer::evaluation::tune::Criterion;
 
+use crate::common::{Failure, bad};
 use crate::export_cmd::SystemSource;
 use reducer::ranking::Threshold;
 use reducer::{FailureKind, ReduceError, ReduceOptions, RunSettings, Scenario, Target, Window};
@@ -184,28 +185,6 @@ pub struct TuneArgs {
     pub run: RunArgs,
 }
 
-/// A failure with its exit code.
-pub struct Failure {
-    /// Message.
-    pub message: String,
-    /// Exit code.
-    pub code: u8,
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-/// Bad input or usage (exit code 2).
-pub fn bad(message: impl Into<String>) -> Failure {
-    Failure {
-        message: message.into(),
-        code: 2,
-    }
-}
-
 impl From<ReduceError> for Failure {
     fn from(e: ReduceError) -> Self {
         let code = match e.kind() {
@@ -214,29 +193,8 @@ impl From<ReduceError> for Failure {
             FailureKind::Output => 3,
         };
         Failure {
-            message: e.to_string(),
             code,
-        }
-    }
-}
-
-impl From<OutputError> for Failure {
-    fn from(e: OutputError) -> Self {
-        match e {
-            OutputError::Refused(m) => bad(m),
-            OutputError::Io(m) => Failure {
-                message: m,
-                code: 3,
-            },
-        }
-    }
-}
-
-impl From<crate::common::Failure> for Failure {
-    fn from(f: crate::common::Failure) -> Self {
-        Failure {
-            message: f.message,
-            code: f.code,
+            message: e.to_string(),
         }
     }
 }
