@@ -70,7 +70,8 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> Result<ExitCode, Failure> {
     // Bad input is refused before the output folder is touched.
     comparison::check(&base, &others, &options)?;
     let out = output::prepare_dir(&args.out, args.force)?;
-    let report = output::marked(&out, "compare", || -> Result<_, Failure> {
+    let _lock = output::lock_dir(&out)?;
+    let report = crate::interrupt::marked(&out, "compare", || -> Result<_, Failure> {
         Ok(comparison::compare_systems(&base, &others, &options, &out)?)
     })?;
     if quiet {

@@ -228,6 +228,8 @@ pub fn settings(run: &RunArgs) -> Result<RunSettings, Failure> {
         stop_time: run.stop_time,
         step: run.step,
         set,
+        // Ctrl-C stops the run in progress at its next step, and no later run starts.
+        interrupt: Some(crate::interrupt::flag()),
         ..RunSettings::default()
     })
 }
@@ -281,13 +283,14 @@ pub fn activity(args: &ActivityArgs) -> Result<ExitCode, Failure> {
     let report = match &args.out {
         Some(out) => {
             output::prepare_dir(out, args.force)?;
-            output::marked(out, "activity", || -> Result<_, Failure> {
+            let _lock = output::lock_dir(out)?;
+            crate::interrupt::marked(out, "activity", || -> Result<_, Failure> {
                 let report = rank()?;
                 reducer::write_activity(&report, out)?;
                 Ok(report)
             })?
         }
-        None => rank()?,
+        None => rank().map_err(crate::interrupt::as_interrupt)?,
     };
     let mut out = String::new();
     if args.json {
@@ -361,7 +364,8 @@ pub fn tune(args: &TuneArgs, quiet: bool) -> Result<ExitCode, Failure> {
     let settings = settings(&args.run)?;
     let scenario = Scenario::load(&args.system)?;
     output::prepare_dir(&args.out, args.force)?;
-    let report = output::marked(&args.out, "tune", || -> Result<_, Failure> {
+    let _lock = output::lock_dir(&args.out)?;
+    let report = crate::interrupt::marked(&args.out, "tune", || -> Result<_, Failure> {
         reducer::evaluation::tune::tune(
             &scenario,
             &settings,
@@ -476,7 +480,8 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
         preserve_dissipation: args.preserve_dissipation,
     };
     output::prepare_dir(&args.out, args.force)?;
-    let report = output::marked(&args.out, "reduce", || -> Result<_, Failure> {
+    let _lock = output::lock_dir(&args.out)?;
+    let report = crate::interrupt::marked(&args.out, "reduce", || -> Result<_, Failure> {
         if source.file != args.system {
             // The reduced system.toml refers to the units it does not regenerate: keep
             // them (and the tables) in the output folder.

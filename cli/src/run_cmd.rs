@@ -141,6 +141,10 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
     }
     let out = &args.out;
     output::prepare_dir(out, args.force)?;
+    // One run at a time into a folder: a second one is refused, naming this one.
+    let _lock = output::lock_dir(out)?;
+    // The earlier run's files: those this run does not write again go when it ends.
+    let earlier = output::earlier_files(out);
     // Before any file of this run replaces one of an earlier run: the folder says a run
     // is in progress (and which), so a kill or a full disk part-way can never leave it
     // claiming the earlier result beside files of this one.
@@ -156,37 +160,98 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
     options.sink = Some(files.sink());
     options.progress = progress_bar(log);
     options.interrupt = Some(crate::interrupt::flag());
+    // A second Ctrl-C while a step does not return: the handler closes the files and
+    // marks the folder interrupted itself.
+    let closer = files.closer();
+    let (out_now, system_now, id_now) = (out.clone(), args.system.clone(), run_id.clone());
+    crate::interrupt::on_stop_now(Box::new(move || {
+        if let Ok((written, until)) = closer.commit() {
+            let _ = write_stopped_summary(&out_now, &system_now, &id_now, until, &written);
+        }
+    }));
     let outcome = system.run(options);
+    crate::interrupt::finishing();
     forward_logs(&system, log);
-    let (result, failure) = match outcome {
+    let (mut result, mut failure) = match outcome {
         Ok(r) => (r, None),
         Err(RunError::Failed { failure, partial }) => (*partial, Some(failure.to_string())),
         Err(RunError::Output { message, partial }) => {
-            // The results could not be written: say so, where possible, in the summary.
-            files.discard();
-            let _ = write_summary(out, &args.system, &run_id, &partial, Some(&message), &[]);
-            return Err(Failure { code: 3, message });
+            // The results could not be written (a full disk): keep what reached the
+            // files, cut at the last complete row, so the folder holds this run's files
+            // only and the summary says where they end.
+            let (written, until) = files.commit_partial();
+            output::remove_earlier(out, &earlier, &written);
+            let _ = write_summary(
+                out,
+                &args.system,
+                &run_id,
+                &partial,
+                Some(&message),
+                &written,
+                &[("results_until_s", serde_json::json!(until))],
+            );
+            return Err(Failure {
+                code: 3,
+                message: match until {
+                    Some(t) => format!(
+                        "{message}\nresults up to t = {t} s kept in {}",
+                        out.display()
+                    ),
+                    None => message,
+                },
+            });
         }
         Err(RunError::Setup(e)) => return Err(bad(e.to_string())),
         Err(e) => {
             // Failed before stepping (initialization): no results, but the summary says why.
             files.discard();
+            output::remove_earlier(out, &earlier, &[]);
             let message = e.to_string();
             let empty = RunResult {
                 warnings: system.warnings().to_vec(),
                 ..Default::default()
             };
-            write_summary(out, &args.system, &run_id, &empty, Some(&message), &[])?;
+            write_summary(out, &args.system, &run_id, &empty, Some(&message), &[], &[])?;
             return Err(Failure { code: 1, message });
         }
     };
-    let written = match files.commit() {
+    if let Some(m) = &failure
+        && crate::interrupt::is_set()
+    {
+        // A unit the interrupt ended (an isolated one that did not answer in time).
+        result.warnings.push(m.clone());
+        result.status = RunStatus::Interrupted {
+            time: result.final_time,
+        };
+        failure = None;
+    }
+    let mut written = match files.commit() {
         Ok(w) => w,
         Err(f) => {
-            let _ = write_summary(out, &args.system, &run_id, &result, Some(&f.message), &[]);
+            output::remove_earlier(out, &earlier, &[]);
+            let _ = write_summary(
+                out,
+                &args.system,
+                &run_id,
+                &result,
+                Some(&f.message),
+                &[],
+                &[],
+            );
             return Err(f);
         }
     };
+    let mut plot_error = None;
+    for p in &args.plot {
+        let name = format!("{}.png", p.replace(['/', '\\'], "_"));
+        match plot_into(out, p, &name) {
+            Ok(()) => written.push(name),
+            Err(f) => {
+                plot_error.get_or_insert(f);
+            }
+        }
+    }
+    output::remove_earlier(out, &earlier, &written);
     write_summary(
         out,
         &args.system,
@@ -194,17 +259,11 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
         &result,
         failure.as_deref(),
         &written,
+        &[],
     )?;
     log.warnings(&result.warnings[system.warnings().len().min(result.warnings.len())..]);
-    for p in &args.plot {
-        let csv = out.join("results.csv");
-        let (time, series) = crate::plot_cmd::read_series(&csv, std::slice::from_ref(p))?;
-        let series = crate::plot_cmd::label_series(&csv, series, &[])?;
-        let file = out.join(format!("{}.png", p.replace(['/', '\\'], "_")));
-        crate::plot::plot(&file, &time, &series).map_err(|m| Failure {
-            code: 3,
-            message: m,
-        })?;
+    if let Some(f) = plot_error {
+        return Err(f);
     }
     let done = format!(
         "{}: {} steps to t = {} s in {:.3} s; wrote {}",
@@ -260,6 +319,17 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
     }
 }
 
+/// Writes DIR/`name` plotting the recorded variable `p` of DIR/results.csv.
+fn plot_into(out: &Path, p: &str, name: &str) -> Result<(), Failure> {
+    let csv = out.join("results.csv");
+    let (time, series) = crate::plot_cmd::read_series(&csv, &[p.to_string()])?;
+    let series = crate::plot_cmd::label_series(&csv, series, &[])?;
+    crate::plot::plot(&out.join(name), &time, &series).map_err(|m| Failure {
+        code: 3,
+        message: m,
+    })
+}
+
 /// The `status` of summary.json.
 fn status_name(r: &RunResult, failure: Option<&str>) -> &'static str {
     match (failure, &r.status) {
@@ -296,6 +366,36 @@ fn write_running_summary(out: &Path, system_path: &Path, run_id: &str) -> Result
     Ok(())
 }
 
+/// summary.json of a run the second Ctrl-C ended while a step was in progress: the
+/// files closed at the last row written (`until`), no step statistics.
+fn write_stopped_summary(
+    out: &Path,
+    system_path: &Path,
+    run_id: &str,
+    until: Option<f64>,
+    written: &[String],
+) -> Result<(), Failure> {
+    let mut files: Vec<String> = written.to_vec();
+    files.push("summary.json".into());
+    let summary = serde_json::json!({
+        "tool": "proper",
+        "version": env!("CARGO_PKG_VERSION"),
+        "system": system_path.display().to_string(),
+        "status": "interrupted",
+        "run_id": run_id,
+        "error": null,
+        "note": "stopped by a second interrupt while a step did not return: the files end at the last row written; no step statistics",
+        "final_time_s": until,
+        "files": files,
+    });
+    output::write_atomic(&out.join("summary.json"), |w| {
+        serde_json::to_writer_pretty(&mut *w, &summary).map_err(std::io::Error::other)?;
+        writeln!(w)
+    })?;
+    Ok(())
+}
+
+/// summary.json of a run that ended; `extra` adds fields.
 fn write_summary(
     out: &Path,
     system_path: &Path,
@@ -303,6 +403,7 @@ fn write_summary(
     r: &RunResult,
     failure: Option<&str>,
     written: &[String],
+    extra: &[(&str, serde_json::Value)],
 ) -> Result<(), Failure> {
     let mut files: Vec<String> = written.to_vec();
     files.push("summary.json".into());
@@ -330,6 +431,10 @@ fn write_summary(
         "warnings": r.warnings,
         "files": files,
     });
+    let mut summary = summary;
+    for (k, v) in extra {
+        summary[*k] = v.clone();
+    }
     output::write_atomic(&out.join("summary.json"), |w| {
         serde_json::to_writer_pretty(&mut *w, &summary).map_err(std::io::Error::other)?;
         writeln!(w)

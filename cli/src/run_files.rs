@@ -1,7 +1,9 @@
 //! Results streamed to disk while the run makes them (bounded memory): each CSV is
 //! written to a temporary file beside its final name and renamed over it when the run
 //! ends (completed, terminated, interrupted or failed), so an old result is never
-//! half-overwritten; a file that could not be written is removed and its error names it.
+//! half-overwritten. After a write error (a full disk) what was streamed is kept, cut
+//! at its last complete row ([`RunFiles::commit_partial`]); after a second Ctrl-C the
+//! handler thread closes the files itself ([`RunFiles::closer`]).
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -88,9 +90,53 @@ impl Streamed {
         })
     }
 
+    /// After a write error: renames into place what reached the file, cut after its
+    /// last complete line (a full disk may have taken part of a row); the time of that
+    /// last row, `None` when only the header is there.
+    fn commit_partial(self) -> Result<Option<f64>, String> {
+        let Streamed {
+            path, tmp, writer, ..
+        } = self;
+        // What is still buffered cannot be written: drop it, do not flush it.
+        let (file, _) = writer.into_parts();
+        let done = (|| -> std::io::Result<Option<f64>> {
+            let (len, last) = last_complete_line(&tmp)?;
+            file.set_len(len)?;
+            let _ = file.sync_all();
+            std::fs::rename(&tmp, &path)?;
+            Ok(last)
+        })();
+        done.map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            format!("cannot keep the partial {}: {e}", path.display())
+        })
+    }
+
     fn discard(self) {
         let _ = std::fs::remove_file(&self.tmp);
     }
+}
+
+/// The length of `path` up to and with its last newline, and the first field (time) of
+/// the last complete line when it is a number (not the header).
+fn last_complete_line(path: &Path) -> std::io::Result<(u64, Option<f64>)> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = File::open(path)?;
+    let size = f.metadata()?.len();
+    let tail_len = size.min(1 << 20);
+    f.seek(SeekFrom::Start(size - tail_len))?;
+    let mut tail = Vec::with_capacity(tail_len as usize);
+    f.read_to_end(&mut tail)?;
+    let Some(end) = tail.iter().rposition(|&b| b == b'\n') else {
+        return Ok((0, None));
+    };
+    let start = tail[..end]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |i| i + 1);
+    let line = String::from_utf8_lossy(&tail[start..end]);
+    let time = line.split(',').next().and_then(|t| t.trim().parse().ok());
+    Ok((size - tail_len + end as u64 + 1, time))
 }
 
 #[derive(Default)]
@@ -100,6 +146,8 @@ struct Files {
     written: Vec<String>,
     /// The first write error (the run stops at it).
     error: Option<String>,
+    /// The time of the last results row written.
+    last_time: Option<f64>,
 }
 
 /// Where a run writes: `results` (with a units sidecar `units`) and optionally `bonds`.
@@ -176,6 +224,38 @@ impl RunFiles {
         Ok(written)
     }
 
+    /// After a write error: keeps what was streamed, each file cut at its last complete
+    /// row and renamed into place (so the folder holds this run's files, never an
+    /// earlier run's beside this run's summary). The names of the files kept, and the
+    /// time of the last row of the results; files that could not be kept are removed.
+    pub fn commit_partial(self) -> (Vec<String>, Option<f64>) {
+        let mut files = self.files.lock().unwrap_or_else(|p| p.into_inner());
+        let mut written = std::mem::take(&mut files.written);
+        let mut until = None;
+        if let Some(results) = files.results.take()
+            && let Ok(t) = results.commit_partial()
+        {
+            written.insert(0, file_name(&self.results));
+            until = t;
+        }
+        if let (Some(b), Some(path)) = (files.bonds.take(), &self.bonds)
+            && b.commit_partial().is_ok()
+        {
+            written.push(file_name(path));
+        }
+        (written, until)
+    }
+
+    /// What closes the files from another thread (the second Ctrl-C's handler, while the
+    /// run may be stuck in a step): rows that come after it are dropped.
+    pub fn closer(&self) -> Closer {
+        Closer {
+            results: self.results.clone(),
+            bonds: self.bonds.clone(),
+            files: Arc::clone(&self.files),
+        }
+    }
+
     /// Removes the temporary files (after a write error).
     pub fn discard(self) {
         let mut files = self.files.lock().unwrap_or_else(|p| p.into_inner());
@@ -185,6 +265,34 @@ impl RunFiles {
         if let Some(b) = files.bonds.take() {
             b.discard();
         }
+    }
+}
+
+/// [`RunFiles::closer`].
+pub struct Closer {
+    results: PathBuf,
+    bonds: Option<PathBuf>,
+    files: Arc<Mutex<Files>>,
+}
+
+impl Closer {
+    /// Flushes and renames every streamed file into place; the names of the files
+    /// written and the time of the last results row.
+    pub fn commit(self) -> Result<(Vec<String>, Option<f64>), Failure> {
+        let mut files = self.files.lock().unwrap_or_else(|p| p.into_inner());
+        let io = |message: String| Failure { code: 3, message };
+        let mut written = std::mem::take(&mut files.written);
+        if let Some(results) = files.results.take() {
+            results.commit().map_err(io)?;
+            written.insert(0, file_name(&self.results));
+        }
+        if let Some(b) = files.bonds.take() {
+            b.commit().map_err(io)?;
+            if let Some(path) = &self.bonds {
+                written.push(file_name(path));
+            }
+        }
+        Ok((written, files.last_time))
     }
 }
 
@@ -249,6 +357,9 @@ impl RowSink for Sink {
 
     fn row(&mut self, table: Table, time: f64, values: &[f64]) -> Result<(), String> {
         let mut files = self.files.lock().unwrap_or_else(|p| p.into_inner());
+        if table == Table::Results && files.results.is_some() {
+            files.last_time = Some(time);
+        }
         let file = match table {
             Table::Results => files.results.as_mut(),
             Table::Bonds => files.bonds.as_mut(),

@@ -233,7 +233,13 @@ pub fn simulate(args: &SimulateArgs, log: &Log) -> Result<(), Failure> {
     options.sink = Some(files.sink());
     options.progress = progress_bar(log);
     options.interrupt = Some(crate::interrupt::flag());
+    // A second Ctrl-C while a step does not return: the handler closes the file.
+    let closer = files.closer();
+    crate::interrupt::on_stop_now(Box::new(move || {
+        let _ = closer.commit();
+    }));
     let outcome = system.run(options);
+    crate::interrupt::finishing();
     forward_logs(&system, log);
     let (result, failure) = match outcome {
         Ok(r) => (r, None),

@@ -48,7 +48,7 @@ use model_description::{ModelDescription, ScalarVariable};
 use tempfile::TempDir;
 
 pub use error::ImportError;
-pub use extract::{OpenOptions, check_compression};
+pub use extract::{EXTRACTION_PREFIX, OpenOptions, check_compression};
 pub use instance::{FmuState, Instance};
 pub use logger::LOG_CAPACITY;
 

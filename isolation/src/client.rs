@@ -5,6 +5,8 @@
 //! with a step timeout, that it answers in time. A host that died or hung makes the call
 //! fail with [`FailureKind::Fatal`], naming the signal, exit status or timeout, with the
 //! FMU's last log lines; the host is killed and reaped, and its scratch folder removed.
+//! After an [`interrupt`] (Ctrl-C), no call waits longer than [`INTERRUPT_GRACE`], step
+//! timeout or not: a hung or stopped host cannot hold the interrupted run.
 
 use std::collections::VecDeque;
 use std::ffi::OsString;
@@ -12,6 +14,7 @@ use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::OnceLock;
+use std::sync::atomic::AtomicBool;
 use std::sync::atomic::Ordering::{Acquire, Relaxed, SeqCst};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -34,6 +37,18 @@ const CHILD_POLL: Duration = Duration::from_millis(10);
 const LOAD_TIMEOUT_MIN: Duration = Duration::from_secs(30);
 /// How long a host may take to free its instance and exit when the unit is dropped.
 const QUIT_WAIT: Duration = Duration::from_secs(2);
+/// How long a call may still wait for its host once the run was interrupted.
+pub const INTERRUPT_GRACE: Duration = Duration::from_secs(1);
+/// Set by [`interrupt`].
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Tells every isolated unit of this process that the run is interrupted (from a
+/// Ctrl-C handler): calls waiting for a host, and later ones, wait at most
+/// [`INTERRUPT_GRACE`] before the host is killed and the call fails.
+pub fn interrupt() {
+    INTERRUPTED.store(true, SeqCst);
+}
+
 /// Earlier messages an error carries when the failing call itself logged nothing (as
 /// `fmu-import` does for an in-process instance).
 const CONTEXT_WHEN_SILENT: usize = 5;
@@ -336,6 +351,7 @@ impl Link {
             return Ok(());
         }
         let started = Instant::now();
+        let mut interrupted_at: Option<Instant> = None;
         loop {
             header.master_sleeping.store(1, SeqCst);
             let seen = header.reply.load(SeqCst);
@@ -361,6 +377,17 @@ impl Link {
                         self.child.id()
                     )));
                 }
+            }
+            if INTERRUPTED.load(Relaxed)
+                && interrupted_at.get_or_insert_with(Instant::now).elapsed() >= INTERRUPT_GRACE
+            {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return Err(failure(format!(
+                    "(pid {}) did not answer within {} s of the interrupt and was killed",
+                    self.child.id(),
+                    INTERRUPT_GRACE.as_secs_f64()
+                )));
             }
             if let Some(t) = timeout
                 && started.elapsed() >= t

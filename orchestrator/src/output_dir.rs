@@ -9,6 +9,14 @@
 //! - **The marker**: a verb that has no richer summary writes [`write_marker`] as soon as
 //!   the folder is accepted (status `"running"`) and again when it ends (`"ok"` or
 //!   `"failed"` with the error), so a failed verb leaves a folder the next try accepts.
+//! - **What a run replaces**: the marker lists the files the verb wrote (`"files"`); the
+//!   next verb into the folder removes those of the earlier run's that it did not write
+//!   again ([`remove_earlier`]), so a figure or table of an earlier run never sits beside
+//!   the new results. Files the marker does not list (the user's) are left alone.
+//! - **One verb at a time**: [`lock_dir`] takes an advisory lock (`flock`) on
+//!   [`LOCK_FILE`] in the folder for the verb's lifetime; a second verb into the same
+//!   folder is refused, naming the first. The kernel releases the lock when its process
+//!   ends, however it ends, so a stale lock file never blocks.
 //! - **Files** (`simulate --out FILE`, `plot --out FILE`): an existing FILE is refused
 //!   unless `--force` ([`check_file`]).
 //! - **Every file** is written to a temporary sibling and renamed over the target
@@ -21,6 +29,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The file that marks a folder as `proper` output.
 pub const MARKER_FILE: &str = "summary.json";
+
+/// The lock file of a folder a verb is writing into (hidden; removed when it ends).
+pub const LOCK_FILE: &str = ".proper.lock";
 
 /// Why output could not be written.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -42,6 +53,8 @@ pub enum Status {
     Ok,
     /// The verb failed; the marker carries the error.
     Failed,
+    /// The verb was interrupted (Ctrl-C) and stopped early.
+    Interrupted,
 }
 
 impl Status {
@@ -51,6 +64,7 @@ impl Status {
             Status::Running => "running",
             Status::Ok => "ok",
             Status::Failed => "failed",
+            Status::Interrupted => "interrupted",
         }
     }
 }
@@ -69,7 +83,8 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<PathBuf, OutputError> {
         }
         let mut entries = std::fs::read_dir(dir)
             .map_err(|e| OutputError::Io(format!("cannot read folder {}: {e}", dir.display())))?;
-        let empty = entries.next().is_none();
+        // A lock file alone (of a verb killed at its start) leaves the folder empty.
+        let empty = entries.all(|e| e.is_ok_and(|e| e.file_name() == LOCK_FILE));
         if empty || force || is_proper_output(dir) {
             remove_stale_temporaries(dir);
             return Ok(absolute);
@@ -144,6 +159,17 @@ pub fn write_marker(
     status: Status,
     error: Option<&str>,
 ) -> Result<(), OutputError> {
+    write_marker_with_files(dir, command, status, error, None)
+}
+
+/// [`write_marker`] with the list of the files the verb wrote (`"files"`).
+fn write_marker_with_files(
+    dir: &Path,
+    command: &str,
+    status: Status,
+    error: Option<&str>,
+    files: Option<&[String]>,
+) -> Result<(), OutputError> {
     let mut marker = serde_json::json!({
         "tool": "proper",
         "command": command,
@@ -152,7 +178,65 @@ pub fn write_marker(
     if let Some(e) = error {
         marker["error"] = serde_json::Value::String(e.to_string());
     }
+    if let Some(files) = files {
+        marker["files"] = serde_json::json!(files);
+    }
     write_bytes(&dir.join(MARKER_FILE), marker.to_string().as_bytes())
+}
+
+/// The files an earlier proper output in `dir` lists in its marker (`"files"`): plain
+/// names of files in `dir` itself, the marker left out. Empty when there is none.
+pub fn earlier_files(dir: &Path) -> Vec<String> {
+    let Ok(text) = std::fs::read_to_string(dir.join(MARKER_FILE)) else {
+        return Vec::new();
+    };
+    let Ok(marker) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Vec::new();
+    };
+    if marker.get("tool").and_then(|t| t.as_str()) != Some("proper") {
+        return Vec::new();
+    }
+    marker
+        .get("files")
+        .and_then(|f| f.as_array())
+        .into_iter()
+        .flatten()
+        .filter_map(|f| f.as_str())
+        .filter(|f| {
+            !f.is_empty() && *f != MARKER_FILE && !f.starts_with('.') && !f.contains(['/', '\\'])
+        })
+        .map(str::to_string)
+        .collect()
+}
+
+/// Removes the files of an earlier run (`earlier`, from [`earlier_files`]) that this
+/// verb did not write again (`written`): what is left in the folder is this run's, or
+/// the user's. Only regular files are removed; errors are ignored.
+pub fn remove_earlier(dir: &Path, earlier: &[String], written: &[String]) {
+    for name in earlier.iter().filter(|e| !written.contains(e)) {
+        let path = dir.join(name);
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+}
+
+/// The regular files directly in `dir` with their size and modification time.
+fn file_stamps(dir: &Path) -> Vec<(String, u64, Option<std::time::SystemTime>)> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut stamps: Vec<_> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let meta = e.metadata().ok().filter(std::fs::Metadata::is_file)?;
+            (!name.starts_with('.') && name != MARKER_FILE)
+                .then(|| (name, meta.len(), meta.modified().ok()))
+        })
+        .collect();
+    stamps.sort();
+    stamps
 }
 
 /// Runs `work`, a verb writing into the prepared folder `dir`, under the marker: marked
@@ -163,17 +247,133 @@ pub fn marked<T, E>(dir: &Path, command: &str, work: impl FnOnce() -> Result<T, 
 where
     E: std::fmt::Display + From<OutputError>,
 {
+    marked_with(dir, command, work, |_| false)
+}
+
+/// [`marked`], where an error for which `interrupted` holds marks the folder
+/// `interrupted` instead of `failed`. The final marker lists the files the verb wrote
+/// (new or changed in the folder), and the earlier run's files it did not write again
+/// are removed ([`remove_earlier`]).
+pub fn marked_with<T, E>(
+    dir: &Path,
+    command: &str,
+    work: impl FnOnce() -> Result<T, E>,
+    interrupted: impl FnOnce(&E) -> bool,
+) -> Result<T, E>
+where
+    E: std::fmt::Display + From<OutputError>,
+{
+    let earlier = earlier_files(dir);
+    let before = file_stamps(dir);
     write_marker(dir, command, Status::Running, None)?;
-    match work() {
+    let outcome = work();
+    let written: Vec<String> = file_stamps(dir)
+        .into_iter()
+        .filter(|stamp| !before.contains(stamp))
+        .map(|(name, ..)| name)
+        .collect();
+    remove_earlier(dir, &earlier, &written);
+    let mut files = written;
+    files.push(MARKER_FILE.to_string());
+    match outcome {
         Ok(value) => {
-            write_marker(dir, command, Status::Ok, None)?;
+            write_marker_with_files(dir, command, Status::Ok, None, Some(&files))?;
             Ok(value)
         }
         Err(e) => {
-            let _ = write_marker(dir, command, Status::Failed, Some(&e.to_string()));
+            let status = if interrupted(&e) {
+                Status::Interrupted
+            } else {
+                Status::Failed
+            };
+            let _ =
+                write_marker_with_files(dir, command, status, Some(&e.to_string()), Some(&files));
             Err(e)
         }
     }
+}
+
+/// The lock of a folder a verb writes into ([`lock_dir`]); released (and its file
+/// removed) when dropped, or by the kernel when the process ends.
+#[derive(Debug)]
+pub struct DirLock {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        // Removed while still locked: a verb that opened the file meanwhile finds, once
+        // it gets the lock, that the path no longer names its file, and starts over.
+        let _ = std::fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
+}
+
+#[cfg(unix)]
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.ino() == b.ino() && a.dev() == b.dev()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    true
+}
+
+/// Locks the output folder `dir` (it must exist) for this process, or refuses it when
+/// another `proper` process holds it, naming the folder and that process (its id and
+/// command line, from the lock file). A lock of a process that ended is free (the
+/// kernel released it), whatever the lock file still says.
+pub fn lock_dir(dir: &Path) -> Result<DirLock, OutputError> {
+    use std::io::{Read, Seek};
+    let path = dir.join(LOCK_FILE);
+    let io = |e: std::io::Error| OutputError::Io(format!("cannot lock {}: {e}", path.display()));
+    for _ in 0..100 {
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                return Err(OutputError::Refused(format!(
+                    "--out {}: another proper run is writing into this folder ({}); wait for it to end or choose another folder",
+                    dir.display(),
+                    if holder.is_empty() {
+                        "it is starting".to_string()
+                    } else {
+                        holder.replace('\n', ", ")
+                    }
+                )));
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+        }
+        // The holder before us may have removed the file between our open and our lock.
+        let same = std::fs::metadata(&path)
+            .ok()
+            .zip(file.metadata().ok())
+            .is_some_and(|(on_disk, ours)| same_file(&on_disk, &ours));
+        if !same {
+            continue;
+        }
+        let args: Vec<String> = std::env::args().collect();
+        let about = format!("pid {}\ncommand {}\n", std::process::id(), args.join(" "));
+        file.set_len(0).map_err(io)?;
+        file.rewind().map_err(io)?;
+        file.write_all(about.as_bytes()).map_err(io)?;
+        return Ok(DirLock { path, file });
+    }
+    Err(OutputError::Io(format!(
+        "cannot lock {}: it keeps being replaced",
+        path.display()
+    )))
 }
 
 /// Refuses an existing file unless `force`, and a folder always.

@@ -133,7 +133,9 @@ fn bisect(
 ) -> Result<(Selection, Vec<AutoStep>), RegenerateError> {
     let mut steps = Vec::new();
     let (mut lo, mut hi) = (0, candidates.len());
-    while lo < hi {
+    // After a Ctrl-C every trial would be interrupted: stop trying (the caller's next
+    // run reports the interrupt).
+    while lo < hi && !settings.interrupted() {
         let mid = (lo + hi).div_ceil(2);
         let set: BTreeSet<String> = candidates[..mid].iter().cloned().collect();
         let units = regenerate_units(scenario, ranking, &set, None, scratch)?;
@@ -194,6 +196,9 @@ pub fn search(
     let mut steps = Vec::new();
     let mut accepted: BTreeSet<String> = BTreeSet::new();
     for element in &candidates {
+        if settings.interrupted() {
+            break;
+        }
         let mut trial = accepted.clone();
         trial.insert(element.clone());
         let units = regenerate_units(scenario, ranking, &trial, None, scratch.path())?;

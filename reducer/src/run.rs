@@ -5,8 +5,10 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-use orchestrator::{FmuLoader, RunOptions, RunResult, System, Value};
+use orchestrator::{FmuLoader, RunOptions, RunResult, RunStatus, System, Value};
 use serde::Serialize;
 
 use crate::scenario::{Scenario, ScenarioError, read_description};
@@ -31,6 +33,15 @@ pub enum SimulationError {
     /// A replacement for a unit the system does not have.
     #[error("{0}")]
     Invalid(String),
+    /// The run was interrupted ([`RunSettings::interrupt`], Ctrl-C): it stopped after
+    /// the step in progress (or before it started).
+    #[error("{what}: interrupted at t = {time} s")]
+    Interrupted {
+        /// Which run.
+        what: String,
+        /// The time it reached (s).
+        time: f64,
+    },
 }
 
 /// How to run a scenario.
@@ -46,6 +57,18 @@ pub struct RunSettings {
     pub fmus: BTreeMap<String, PathBuf>,
     /// Output interval override (s).
     pub output_interval: Option<f64>,
+    /// Set (by a Ctrl-C handler) to stop: the run in progress ends after its current
+    /// step with [`SimulationError::Interrupted`], and no later run starts.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl RunSettings {
+    /// Whether the interrupt flag is set: a search loop stops trying candidates.
+    pub fn interrupted(&self) -> bool {
+        self.interrupt
+            .as_ref()
+            .is_some_and(|i| i.load(Ordering::Relaxed))
+    }
 }
 
 /// Runs a scenario recording the outputs of interest plus `extra` patterns.
@@ -55,6 +78,12 @@ pub fn run(
     extra: &[String],
     what: &str,
 ) -> Result<RunResult, SimulationError> {
+    if settings.interrupted() {
+        return Err(SimulationError::Interrupted {
+            what: what.to_string(),
+            time: scenario.spec.experiment.start_time,
+        });
+    }
     let mut spec = scenario.spec.clone();
     let mut record: Vec<String> = scenario.outputs_of_interest().to_vec();
     record.extend(extra.iter().cloned());
@@ -86,18 +115,37 @@ pub fn run(
         &scenario.path.display().to_string(),
         &mut FmuLoader::default(),
     )?;
-    system
+    let result = system
         .run(RunOptions {
             stop_time: settings.stop_time,
             step: settings.step,
             output_interval: settings.output_interval,
             set,
+            interrupt: settings.interrupt.clone(),
             ..RunOptions::default()
         })
-        .map_err(|source| SimulationError::Failed {
+        .map_err(|source| match &source {
+            // A unit that failed because the interrupt ended it (an isolated unit that
+            // did not answer in time) is the interrupt's doing.
+            orchestrator::RunError::Failed { partial, .. } if settings.interrupted() => {
+                SimulationError::Interrupted {
+                    what: what.to_string(),
+                    time: partial.final_time,
+                }
+            }
+            _ => SimulationError::Failed {
+                what: what.to_string(),
+                source: Box::new(source),
+            },
+        })?;
+    match result.status {
+        // A partial run is no answer to rank, fit or compare with.
+        RunStatus::Interrupted { time } => Err(SimulationError::Interrupted {
             what: what.to_string(),
-            source: Box::new(source),
-        })
+            time,
+        }),
+        _ => Ok(result),
+    }
 }
 
 /// Runs the full system recording what ranking its elements needs: with a window, every

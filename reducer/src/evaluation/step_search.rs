@@ -107,6 +107,7 @@ pub fn largest_accurate_step(
                     None => "outputs of interest not comparable (non-finite)".to_string(),
                 }
             }
+            Err(e @ crate::run::SimulationError::Interrupted { .. }) => return Err(e.into()),
             Err(e) => format!("failed: {}", one_line(&e.to_string())),
         };
         let ran = !outcome.starts_with("failed");

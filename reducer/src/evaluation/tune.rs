@@ -241,6 +241,7 @@ pub fn cheapest_faithful(
                         Err(why) => (why, Some(result.wall_time)),
                     }
                 }
+                Err(e @ crate::run::SimulationError::Interrupted { .. }) => return Err(e.into()),
                 Err(e) => (format!("failed: {}", first_line(&e.to_string())), None),
             };
             let accepted = outcome.starts_with("ok");
