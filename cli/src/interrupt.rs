@@ -160,6 +160,7 @@ pub fn marked<T>(
             Status::Interrupted,
             Some("stopped by a second interrupt"),
         );
+        let _ = std::fs::remove_file(d.join(output::LOCK_FILE));
     }));
     output::marked_with(
         dir,

@@ -168,6 +168,9 @@ pub fn run(args: &RunArgs, log: &Log) -> Result<(), Failure> {
         if let Ok((written, until)) = closer.commit() {
             let _ = write_stopped_summary(&out_now, &system_now, &id_now, until, &written);
         }
+        // The process ends without dropping the lock: its file goes (the kernel frees
+        // the lock itself).
+        let _ = std::fs::remove_file(out_now.join(output::LOCK_FILE));
     }));
     let outcome = system.run(options);
     crate::interrupt::finishing();

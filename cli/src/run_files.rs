@@ -238,10 +238,14 @@ impl RunFiles {
             written.insert(0, file_name(&self.results));
             until = t;
         }
-        if let (Some(b), Some(path)) = (files.bonds.take(), &self.bonds)
-            && b.commit_partial().is_ok()
-        {
-            written.push(file_name(path));
+        if let Some(path) = &self.bonds {
+            let kept = match files.bonds.take() {
+                Some(b) => b.commit_partial().is_ok(),
+                None => output::write_atomic(path, |w| writeln!(w, "time")).is_ok(),
+            };
+            if kept {
+                written.push(file_name(path));
+            }
         }
         (written, until)
     }
@@ -286,11 +290,12 @@ impl Closer {
             results.commit().map_err(io)?;
             written.insert(0, file_name(&self.results));
         }
-        if let Some(b) = files.bonds.take() {
-            b.commit().map_err(io)?;
-            if let Some(path) = &self.bonds {
-                written.push(file_name(path));
+        if let Some(bonds_path) = &self.bonds {
+            match files.bonds.take() {
+                Some(b) => b.commit().map_err(io)?,
+                None => output::write_atomic(bonds_path, |w| writeln!(w, "time"))?,
             }
+            written.push(file_name(bonds_path));
         }
         Ok((written, files.last_time))
     }

@@ -11,5 +11,6 @@ mod help_examples;
 mod isolation;
 mod pythonfmu;
 mod reduce;
+mod signals;
 mod ssp;
 mod third_party;

@@ -292,6 +292,96 @@ fn ctrl_c_interrupts_a_run_with_isolated_units_cleanly() {
     assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
 }
 
+/// The child processes of `pid` (every thread's).
+fn children(pid: u32) -> Vec<u32> {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return Vec::new();
+    };
+    tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("children")).ok())
+        .flat_map(|c| {
+            c.split_whitespace()
+                .filter_map(|p| p.parse().ok())
+                .collect::<Vec<u32>>()
+        })
+        .collect()
+}
+
+/// Issue 27 item 15: an isolated unit's host that is stopped (SIGSTOP, a debugger)
+/// without a step timeout blocked the first Ctrl-C forever. Waiting on a host after an
+/// interrupt is bounded: the run stops, is marked interrupted and cleans up.
+#[test]
+fn ctrl_c_is_not_held_by_a_stopped_isolated_unit() {
+    let case = Case::new("none", "isolation = \"process\"");
+    let mut child = case
+        .command(&[
+            "run",
+            "system.toml",
+            "--stop-time",
+            "1e6",
+            "--step",
+            "1e-3",
+            "--output-interval",
+            "1",
+            "--out",
+            "out",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let hosts = children(child.id());
+    assert!(!hosts.is_empty(), "the isolated unit's host runs");
+    for h in &hosts {
+        assert!(
+            Command::new("kill")
+                .args(["-STOP", &h.to_string()])
+                .status()
+                .unwrap()
+                .success()
+        );
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            for h in &hosts {
+                let _ = Command::new("kill")
+                    .args(["-KILL", &h.to_string()])
+                    .status();
+            }
+            panic!("the interrupted run still waits for its stopped unit after 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        start.elapsed() < Duration::from_secs(10),
+        "{:?}",
+        start.elapsed()
+    );
+    let s = case.summary("out");
+    assert_eq!(s["status"], "interrupted", "{s}");
+    assert!(
+        s["warnings"]
+            .to_string()
+            .contains("of the interrupt and was killed"),
+        "{s}"
+    );
+    assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
+}
+
 fn fmus() -> Option<PathBuf> {
     let dir = std::env::var_os("PROPER_FMUS")
         .map(PathBuf::from)

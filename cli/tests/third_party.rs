@@ -200,9 +200,15 @@ fn a_full_disk_names_the_file_and_the_summary_says_so() {
     let s = summary(&d.path().join("out"));
     assert_eq!(s["status"], "failed");
     assert!(s["error"].as_str().unwrap().contains("out/results.csv"));
+    // What was computed is kept, cut at its last whole row (issue 27 item 18; it was
+    // lost before), and the summary says where it ends.
+    let (_, r) = rows(&d.path().join("out/results.csv"));
+    let last = num(&r.last().unwrap()[0]);
+    assert!(last > 0.0 && last < 1000.0, "{last}");
+    assert_eq!(s["results_until_s"].as_f64(), Some(last));
     assert!(
-        !d.path().join("out/results.csv").exists(),
-        "no half-written results"
+        r.iter().all(|row| row.len() == r[0].len()),
+        "no half-written row"
     );
 }
 
