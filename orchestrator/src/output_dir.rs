@@ -560,6 +560,54 @@ mod tests {
         assert!(marker().get("error").is_none());
     }
 
+    /// Issue 27 item 16: one verb at a time in a folder; the lock goes with its holder.
+    #[test]
+    fn a_locked_folder_is_refused_until_its_lock_is_dropped() {
+        let d = tempfile::tempdir().unwrap();
+        let lock = lock_dir(d.path()).unwrap();
+        let err = lock_dir(d.path()).unwrap_err();
+        assert!(
+            matches!(&err, OutputError::Refused(m) if m.contains("another proper run is writing into this folder")
+                && m.contains(&format!("pid {}", std::process::id()))),
+            "{err:?}"
+        );
+        // The folder with only the lock file counts as empty.
+        assert!(prepare_dir(d.path(), false).is_ok());
+        drop(lock);
+        assert!(!d.path().join(LOCK_FILE).exists(), "removed with the lock");
+        // A lock file nobody holds (its process is gone) does not block.
+        std::fs::write(d.path().join(LOCK_FILE), "pid 4294967\n").unwrap();
+        let again = lock_dir(d.path()).unwrap();
+        drop(again);
+    }
+
+    /// Issue 27 item 11: the earlier verb's files that this one does not write again go;
+    /// files the marker does not list stay.
+    #[test]
+    fn a_marked_verb_removes_the_earlier_runs_files_it_does_not_rewrite() {
+        let d = tempfile::tempdir().unwrap();
+        marked(d.path(), "compare", || -> Result<(), OutputError> {
+            write_bytes(&d.path().join("speeds.png"), b"old")?;
+            write_bytes(&d.path().join("comparison.md"), b"old")
+        })
+        .unwrap();
+        std::fs::write(d.path().join("notes.txt"), "mine").unwrap();
+        marked(d.path(), "compare", || -> Result<(), OutputError> {
+            write_bytes(&d.path().join("comparison.md"), b"new")
+        })
+        .unwrap();
+        assert!(
+            !d.path().join("speeds.png").exists(),
+            "the earlier figure is gone"
+        );
+        assert_eq!(
+            std::fs::read(d.path().join("comparison.md")).unwrap(),
+            b"new"
+        );
+        assert_eq!(std::fs::read(d.path().join("notes.txt")).unwrap(), b"mine");
+        assert_eq!(earlier_files(d.path()), ["comparison.md"]);
+    }
+
     #[test]
     fn an_existing_file_is_refused_unless_forced() {
         let d = tempfile::tempdir().unwrap();
