@@ -236,7 +236,8 @@ fn assert_complete_and_interrupted(out: &Path, what: &str) {
 /// summary "running". A second signal must still leave every file complete.
 #[test]
 fn a_second_signal_still_leaves_every_file_complete() {
-    for sig in ["-INT", "-TERM"] {
+    for (sig, gap_ms) in [("-INT", 1), ("-TERM", 1), ("-INT", 20), ("-TERM", 0)] {
+        let what = format!("{sig} twice, {gap_ms} ms apart");
         let d = endless_run();
         let out = d.path().join("out");
         let child = Running::spawn(
@@ -251,18 +252,14 @@ fn a_second_signal_still_leaves_every_file_complete() {
                 .any(|n| n.starts_with(".results.csv.tmp"))
         });
         std::thread::sleep(Duration::from_millis(500));
-        // Both signals in one `kill`: microseconds apart.
-        let pid = child.id().to_string();
-        assert!(
-            Command::new("kill")
-                .args([sig, &pid, &pid])
-                .status()
-                .unwrap()
-                .success()
-        );
-        let o = wait_output(child, Duration::from_secs(30), sig);
-        assert_eq!(o.status.code(), Some(130), "{sig}: {}", stderr(&o));
-        assert_complete_and_interrupted(&out, sig);
+        signal(child.id(), sig);
+        // The second one while the first is being handled (0: spawning `kill` alone
+        // takes about a millisecond).
+        std::thread::sleep(Duration::from_millis(gap_ms));
+        signal(child.id(), sig);
+        let o = wait_output(child, Duration::from_secs(30), &what);
+        assert_eq!(o.status.code(), Some(130), "{what}: {}", stderr(&o));
+        assert_complete_and_interrupted(&out, &what);
     }
 }
 
