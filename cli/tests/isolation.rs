@@ -382,6 +382,64 @@ fn ctrl_c_is_not_held_by_a_stopped_isolated_unit() {
     assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
 }
 
+/// Issue 27 item 15: in proper's own process an FMU that hangs in fmi2DoStep holds the
+/// first Ctrl-C; the second one must still end the run with every file complete and in
+/// place, the summary "interrupted", and nothing left in TMPDIR.
+#[test]
+fn a_second_ctrl_c_closes_the_files_of_a_run_stuck_in_a_step() {
+    let case = Case::new("hang", "");
+    let mut child = case
+        .command(&["run", "system.toml", "--out", "out"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let interrupt = || {
+        assert!(
+            Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap()
+                .success()
+        )
+    };
+    interrupt();
+    std::thread::sleep(Duration::from_millis(300));
+    interrupt();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            panic!("a second Ctrl-C did not end a run stuck in a step");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let out = case.dir.path().join("out");
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["bonds.csv", "results.csv", "summary.json", "units.csv"],
+        "every file in place, nothing hidden, the lock gone"
+    );
+    let s = case.summary("out");
+    assert_eq!(s["status"], "interrupted", "{s}");
+    let rows = case.rows("out/results.csv");
+    let last = rows.last().unwrap()[0];
+    assert_eq!(s["final_time_s"].as_f64(), Some(last), "{s}");
+    assert!(
+        (last - 0.5).abs() < 1e-12,
+        "rows up to the stuck step: {last}"
+    );
+    assert_eq!(case.tmp_left(), Vec::<PathBuf>::new());
+}
+
 fn fmus() -> Option<PathBuf> {
     let dir = std::env::var_os("PROPER_FMUS")
         .map(PathBuf::from)
