@@ -200,9 +200,9 @@ power into each side since the previous row, residual power, energy transferred 
 energy, both cumulative), DIR/summary.json (status, wall time, steps, time in doStep per unit,
 bond energies and residuals) and DIR/<variable>.png for each --plot. Results are streamed to disk
 as the run goes. DIR may be new, empty, or an earlier proper output (holding proper's
-summary.json; its files this run does not write again are removed); anything else is refused
-unless --force. Another proper writing into DIR meanwhile is refused. Files are written to a temporary name and
-renamed, so an old result is never half-overwritten. summary.json says \"status\": \"ok\",
+summary.json; its results and figures that this run does not write again are removed);
+anything else is refused unless --force. Another proper writing into DIR meanwhile is refused.
+Files are written to a temporary name and renamed, so an old result is never half-overwritten. summary.json says \"status\": \"ok\",
 \"terminated\" (a unit ended the simulation itself; exit 0), \"interrupted\" (Ctrl-C; exit 130) or
 \"failed\" (a unit failed; the results up to the failure are written; exit 1).",
         after_help = EXIT_CODES

@@ -12,7 +12,8 @@
 //! - **What a run replaces**: the marker lists the files the verb wrote (`"files"`); the
 //!   next verb into the folder removes those of the earlier run's that it did not write
 //!   again ([`remove_earlier`]), so a figure or table of an earlier run never sits beside
-//!   the new results. Files the marker does not list (the user's) are left alone.
+//!   the new results. System files and FMUs, and files the marker does not list (the
+//!   user's), are left alone.
 //! - **One verb at a time**: [`lock_dir`] takes an advisory lock (`flock`) on
 //!   [`LOCK_FILE`] in the folder for the verb's lifetime; a second verb into the same
 //!   folder is refused, naming the first. The kernel releases the lock when its process
@@ -211,9 +212,18 @@ pub fn earlier_files(dir: &Path) -> Vec<String> {
 
 /// Removes the files of an earlier run (`earlier`, from [`earlier_files`]) that this
 /// verb did not write again (`written`): what is left in the folder is this run's, or
-/// the user's. Only regular files are removed; errors are ignored.
+/// the user's. Only regular files are removed, and never a system file or FMU (an
+/// earlier `reduce`'s system.toml may be what this verb runs); errors are ignored.
 pub fn remove_earlier(dir: &Path, earlier: &[String], written: &[String]) {
-    for name in earlier.iter().filter(|e| !written.contains(e)) {
+    let system_file = |n: &str| {
+        [".toml", ".ssp", ".ssd", ".fmu"]
+            .iter()
+            .any(|ext| n.to_ascii_lowercase().ends_with(ext))
+    };
+    for name in earlier
+        .iter()
+        .filter(|e| !written.contains(e) && !system_file(e))
+    {
         let path = dir.join(name);
         if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
             let _ = std::fs::remove_file(path);
@@ -586,8 +596,9 @@ mod tests {
     #[test]
     fn a_marked_verb_removes_the_earlier_runs_files_it_does_not_rewrite() {
         let d = tempfile::tempdir().unwrap();
-        marked(d.path(), "compare", || -> Result<(), OutputError> {
+        marked(d.path(), "reduce", || -> Result<(), OutputError> {
             write_bytes(&d.path().join("speeds.png"), b"old")?;
+            write_bytes(&d.path().join("system.toml"), b"reduced")?;
             write_bytes(&d.path().join("comparison.md"), b"old")
         })
         .unwrap();
