@@ -202,9 +202,10 @@ bond energies and residuals) and DIR/<variable>.png for each --plot. Results are
 as the run goes. DIR may be new, empty, or an earlier proper output (holding proper's
 summary.json; its results and figures that this run does not write again are removed);
 anything else is refused unless --force. Another proper writing into DIR meanwhile is refused.
-Files are written to a temporary name and renamed, so an old result is never half-overwritten. summary.json says \"status\": \"ok\",
-\"terminated\" (a unit ended the simulation itself; exit 0), \"interrupted\" (Ctrl-C; exit 130) or
-\"failed\" (a unit failed; the results up to the failure are written; exit 1).",
+Files are written to a temporary name and renamed, so an old result is never half-overwritten.
+summary.json says \"status\": \"ok\", \"terminated\" (a unit ended the simulation itself; exit 0),
+\"interrupted\" (Ctrl-C or SIGTERM; exit 130; a second one still leaves every file whole) or
+\"failed\" (a unit failed, or a write failed: the rows computed up to it are kept; exit 1 or 3).",
         after_help = EXIT_CODES
     )]
     Run(run_cmd::RunArgs),
