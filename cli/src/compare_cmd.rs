@@ -9,7 +9,8 @@ use orchestrator::output_dir as output;
 use reducer::comparison::{self, Candidate, CompareOptions, FigureRequest, parse_labelled};
 use reducer::report::{display_unit, speedup_text};
 
-use crate::reduce_cmd::{Failure, RunArgs, bad, emit, load_scenario, outln, settings};
+use crate::common::{Failure, bad};
+use crate::reduce_cmd::{RunArgs, emit, load_scenario, outln, settings};
 
 /// `proper compare`.
 #[derive(Args, Debug)]
@@ -78,7 +79,8 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> Result<ExitCode, Failure> {
     // Bad input is refused before the output folder is touched.
     comparison::check(&base, &others, &options)?;
     let out = output::prepare_dir(&args.out, args.force)?;
-    let report = output::marked(&out, "compare", || -> Result<_, Failure> {
+    let _lock = output::lock_dir(&out)?;
+    let report = crate::interrupt::marked(&out, "compare", || -> Result<_, Failure> {
         Ok(comparison::compare_systems(&base, &others, &options, &out)?)
     })?;
     if quiet {

@@ -29,7 +29,7 @@ use clap::{Parser, Subcommand};
 /// The output-folder policy every verb shares.
 pub(crate) use orchestrator::output_dir as output;
 
-use common::{Failure, Log};
+use common::Log;
 
 const EXIT_CODES: &str = "Exit codes:
   0    success (also when an FMU ended the simulation itself before the stop time)
@@ -210,10 +210,12 @@ power into each side since the previous row, residual power, energy transferred 
 energy, both cumulative), DIR/summary.json (status, wall time, steps, time in doStep per unit,
 bond energies and residuals) and DIR/<variable>.png for each --plot. Results are streamed to disk
 as the run goes. DIR may be new, empty, or an earlier proper output (holding proper's
-summary.json); anything else is refused unless --force. Files are written to a temporary name and
-renamed, so an old result is never half-overwritten. summary.json says \"status\": \"ok\",
-\"terminated\" (a unit ended the simulation itself; exit 0), \"interrupted\" (Ctrl-C; exit 130) or
-\"failed\" (a unit failed; the results up to the failure are written; exit 1).",
+summary.json; its results and figures that this run does not write again are removed);
+anything else is refused unless --force. Another proper writing into DIR meanwhile is refused.
+Files are written to a temporary name and renamed, so an old result is never half-overwritten.
+summary.json says \"status\": \"ok\", \"terminated\" (a unit ended the simulation itself; exit 0),
+\"interrupted\" (Ctrl-C or SIGTERM; exit 130; a second one still leaves every file whole) or
+\"failed\" (a unit failed, or a write failed: the rows computed up to it are kept; exit 1 or 3).",
         after_help = EXIT_CODES
     )]
     Run(run_cmd::RunArgs),
@@ -250,18 +252,10 @@ fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args, &log),
         Command::Plot(args) => plot_cmd::plot(args),
         Command::ExportSsp(args) => export_cmd::export(args),
-        Command::Activity(args) => reduce_cmd::activity(args)
-            .map(|_| ())
-            .map_err(Failure::from),
-        Command::Reduce(args) => reduce_cmd::reduce(args, log.quiet)
-            .map(|_| ())
-            .map_err(Failure::from),
-        Command::Compare(args) => compare_cmd::compare(args, log.quiet)
-            .map(|_| ())
-            .map_err(Failure::from),
-        Command::Tune(args) => reduce_cmd::tune(args, log.quiet)
-            .map(|_| ())
-            .map_err(Failure::from),
+        Command::Activity(args) => reduce_cmd::activity(args).map(|_| ()),
+        Command::Reduce(args) => reduce_cmd::reduce(args, log.quiet).map(|_| ()),
+        Command::Compare(args) => compare_cmd::compare(args, log.quiet).map(|_| ()),
+        Command::Tune(args) => reduce_cmd::tune(args, log.quiet).map(|_| ()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,9 +6,10 @@ use std::process::ExitCode;
 
 use clap::Args;
 use orchestrator::Value;
-use orchestrator::output_dir::{self as output, OutputError};
+use orchestrator::output_dir as output;
 use reducer::evaluation::tune::Criterion;
 
+use crate::common::{Failure, bad};
 use crate::export_cmd::SystemSource;
 use reducer::ranking::Threshold;
 use reducer::{FailureKind, ReduceError, ReduceOptions, RunSettings, Scenario, Target, Window};
@@ -191,28 +192,6 @@ pub struct TuneArgs {
     pub run: RunArgs,
 }
 
-/// A failure with its exit code.
-pub struct Failure {
-    /// Message.
-    pub message: String,
-    /// Exit code.
-    pub code: u8,
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-/// Bad input or usage (exit code 2).
-pub fn bad(message: impl Into<String>) -> Failure {
-    Failure {
-        message: message.into(),
-        code: 2,
-    }
-}
-
 impl From<ReduceError> for Failure {
     fn from(e: ReduceError) -> Self {
         let code = match e.kind() {
@@ -221,29 +200,8 @@ impl From<ReduceError> for Failure {
             FailureKind::Output => 3,
         };
         Failure {
-            message: e.to_string(),
             code,
-        }
-    }
-}
-
-impl From<OutputError> for Failure {
-    fn from(e: OutputError) -> Self {
-        match e {
-            OutputError::Refused(m) => bad(m),
-            OutputError::Io(m) => Failure {
-                message: m,
-                code: 3,
-            },
-        }
-    }
-}
-
-impl From<crate::common::Failure> for Failure {
-    fn from(f: crate::common::Failure) -> Self {
-        Failure {
-            message: f.message,
-            code: f.code,
+            message: e.to_string(),
         }
     }
 }
@@ -278,6 +236,8 @@ pub fn settings(run: &RunArgs) -> Result<RunSettings, Failure> {
         stop_time: run.stop_time,
         step: run.step,
         set,
+        // Ctrl-C stops the run in progress at its next step, and no later run starts.
+        interrupt: Some(crate::interrupt::flag()),
         ..RunSettings::default()
     })
 }
@@ -331,13 +291,14 @@ pub fn activity(args: &ActivityArgs) -> Result<ExitCode, Failure> {
     let report = match &args.out {
         Some(out) => {
             output::prepare_dir(out, args.force)?;
-            output::marked(out, "activity", || -> Result<_, Failure> {
+            let _lock = output::lock_dir(out)?;
+            crate::interrupt::marked(out, "activity", || -> Result<_, Failure> {
                 let report = rank()?;
                 reducer::write_activity(&report, out)?;
                 Ok(report)
             })?
         }
-        None => rank()?,
+        None => rank().map_err(crate::interrupt::as_interrupt)?,
     };
     let mut out = String::new();
     if args.json {
@@ -412,7 +373,8 @@ pub fn tune(args: &TuneArgs, quiet: bool) -> Result<ExitCode, Failure> {
     // An SSP is checked in a temporary folder first: a refused one writes nothing.
     let (mut scenario, mut source) = load_scenario(&args.system, None)?;
     output::prepare_dir(&args.out, args.force)?;
-    let report = output::marked(&args.out, "tune", || -> Result<_, Failure> {
+    let _lock = output::lock_dir(&args.out)?;
+    let report = crate::interrupt::marked(&args.out, "tune", || -> Result<_, Failure> {
         if source.file != args.system {
             // full-tuned.toml refers to the units' FMUs: keep them in the output folder.
             (scenario, source) = load_scenario(&args.system, Some(&args.out.join("input")))?;
@@ -532,7 +494,8 @@ pub fn reduce(args: &ReduceArgs, quiet: bool) -> Result<ExitCode, Failure> {
         keep_loaded: args.keep_loaded,
     };
     output::prepare_dir(&args.out, args.force)?;
-    let report = output::marked(&args.out, "reduce", || -> Result<_, Failure> {
+    let _lock = output::lock_dir(&args.out)?;
+    let report = crate::interrupt::marked(&args.out, "reduce", || -> Result<_, Failure> {
         if source.file != args.system {
             // The reduced system.toml refers to the units it does not regenerate: keep
             // them (and the tables) in the output folder.

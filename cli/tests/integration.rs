@@ -13,6 +13,7 @@ mod long_runs;
 mod pythonfmu;
 mod reduce;
 mod reducer_pitfalls;
+mod signals;
 mod ssp;
 mod ssp_verbs;
 mod third_party;
