@@ -150,6 +150,28 @@ struct Files {
     last_time: Option<f64>,
 }
 
+impl Files {
+    /// Renames every streamed file into place (the results to `results`, the bonds to
+    /// `bonds`, written with a `time` column only when the system has none); the names
+    /// of the files written.
+    fn commit(&mut self, results: &Path, bonds: Option<&Path>) -> Result<Vec<String>, Failure> {
+        let io = |message: String| Failure { code: 3, message };
+        let mut written = std::mem::take(&mut self.written);
+        if let Some(streamed) = self.results.take() {
+            streamed.commit().map_err(io)?;
+            written.insert(0, file_name(results));
+        }
+        if let Some(bonds_path) = bonds {
+            match self.bonds.take() {
+                Some(b) => b.commit().map_err(io)?,
+                None => output::write_atomic(bonds_path, |w| writeln!(w, "time"))?,
+            }
+            written.push(file_name(bonds_path));
+        }
+        Ok(written)
+    }
+}
+
 /// Where a run writes: `results` (with a units sidecar `units`) and optionally `bonds`.
 pub struct RunFiles {
     results: PathBuf,
@@ -208,20 +230,7 @@ impl RunFiles {
     /// file is written even when the system has no bonds (a `time` column only).
     pub fn commit(self) -> Result<Vec<String>, Failure> {
         let mut files = self.files.lock().unwrap_or_else(|p| p.into_inner());
-        let io = |message: String| Failure { code: 3, message };
-        let mut written = std::mem::take(&mut files.written);
-        if let Some(results) = files.results.take() {
-            results.commit().map_err(io)?;
-            written.insert(0, file_name(&self.results));
-        }
-        if let Some(bonds_path) = &self.bonds {
-            match files.bonds.take() {
-                Some(b) => b.commit().map_err(io)?,
-                None => output::write_atomic(bonds_path, |w| writeln!(w, "time"))?,
-            }
-            written.push(file_name(bonds_path));
-        }
-        Ok(written)
+        files.commit(&self.results, self.bonds.as_deref())
     }
 
     /// After a write error: keeps what was streamed, each file cut at its last complete
@@ -284,19 +293,7 @@ impl Closer {
     /// written and the time of the last results row.
     pub fn commit(self) -> Result<(Vec<String>, Option<f64>), Failure> {
         let mut files = self.files.lock().unwrap_or_else(|p| p.into_inner());
-        let io = |message: String| Failure { code: 3, message };
-        let mut written = std::mem::take(&mut files.written);
-        if let Some(results) = files.results.take() {
-            results.commit().map_err(io)?;
-            written.insert(0, file_name(&self.results));
-        }
-        if let Some(bonds_path) = &self.bonds {
-            match files.bonds.take() {
-                Some(b) => b.commit().map_err(io)?,
-                None => output::write_atomic(bonds_path, |w| writeln!(w, "time"))?,
-            }
-            written.push(file_name(bonds_path));
-        }
+        let written = files.commit(&self.results, self.bonds.as_deref())?;
         Ok((written, files.last_time))
     }
 }

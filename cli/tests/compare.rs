@@ -4,26 +4,8 @@
 //! and bad input refused with its exit code before anything runs. Needs target/fmus.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn proper(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_proper"))
-        .args(args)
-        .output()
-        .expect("proper runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use crate::common::{proper_here as proper, root, text};
 
 /// A system file of the repo, after checking its FMUs are built.
 fn system(path: &str, fmus: &[&str]) -> Option<String> {

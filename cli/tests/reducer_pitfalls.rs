@@ -2,27 +2,10 @@
 //! power removed silently (the truck's held brakes), the accuracy-vs-threshold curve,
 //! absolute paths in the reduced `system.toml`, `tune` without outputs of interest.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn proper(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_proper"))
-        .args(args)
-        .output()
-        .expect("proper runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use crate::common::{proper_here as proper, root, text};
 
 /// `path` (a system file under the repository), after checking its FMUs are built.
 fn system(path: &str, fmus: &[&str]) -> String {

@@ -22,6 +22,31 @@ pub fn proper(args: &[&str], dir: &std::path::Path) -> std::process::Output {
         .expect("run proper")
 }
 
+/// Runs the `proper` binary with `args` in the test's working directory.
+#[allow(dead_code)]
+pub fn proper_here(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_proper"))
+        .args(args)
+        .output()
+        .expect("run proper")
+}
+
+/// Standard output then standard error of a run, as text.
+#[allow(dead_code)]
+pub fn text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The repository's root.
+#[allow(dead_code)]
+pub fn root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
 /// The standard error of a run, as text.
 #[allow(dead_code)]
 pub fn stderr(o: &std::process::Output) -> String {
