@@ -72,6 +72,7 @@ impl Drop for Component {
 }
 
 impl Component {
+    #[inline]
     fn api(&self) -> &Fmi2Api {
         &self.fmu.library.api
     }
@@ -454,6 +455,7 @@ impl Instance {
     }
 
     /// `fmi2SetReal`. `vrs` and `values` must have the same length. Does not allocate on success.
+    #[inline]
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), ImportError> {
         const FUNCTION: &str = "fmi2SetReal";
         self.component
@@ -465,6 +467,7 @@ impl Instance {
     }
 
     /// `fmi2GetReal` into `out` (same length as `vrs`). Does not allocate on success.
+    #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), ImportError> {
         const FUNCTION: &str = "fmi2GetReal";
         self.component
@@ -476,6 +479,7 @@ impl Instance {
     }
 
     /// `fmi2SetInteger`.
+    #[inline]
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), ImportError> {
         const FUNCTION: &str = "fmi2SetInteger";
         self.component
@@ -487,6 +491,7 @@ impl Instance {
     }
 
     /// `fmi2GetInteger` into `out` (same length as `vrs`).
+    #[inline]
     pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Result<(), ImportError> {
         const FUNCTION: &str = "fmi2GetInteger";
         self.component
@@ -498,6 +503,7 @@ impl Instance {
     }
 
     /// `fmi2SetBoolean`.
+    #[inline]
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<(), ImportError> {
         const FUNCTION: &str = "fmi2SetBoolean";
         self.component
@@ -512,6 +518,7 @@ impl Instance {
     }
 
     /// `fmi2GetBoolean` into `out` (same length as `vrs`); any non-zero value is `true`.
+    #[inline]
     pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> Result<(), ImportError> {
         const FUNCTION: &str = "fmi2GetBoolean";
         self.component
@@ -582,6 +589,7 @@ impl Instance {
     }
 
     /// `fmi2DoStep` from `current_time` over `step`. Does not allocate on success.
+    #[inline]
     pub fn do_step(
         &mut self,
         current_time: f64,

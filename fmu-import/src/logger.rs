@@ -52,6 +52,7 @@ impl LogState {
     }
 
     /// Number of messages received so far; pass it to [`LogState::since`] after a call.
+    #[inline]
     pub(crate) fn mark(&self) -> u64 {
         self.received.load(Ordering::Acquire)
     }
