@@ -254,21 +254,38 @@ impl UnitRt {
 
     /// `do_step` from `t` over `h_now`; a failure waits in `pending` (emptied by
     /// [`Network::prepare_step`]; a step that succeeds does not touch it).
-    #[inline]
+    ///
+    /// The untimed step (63 of 64 when sampled) is inlined into the algorithms' loops;
+    /// the timed one and a failure stay out of line.
+    #[inline(always)]
     pub fn timed_step(&mut self, t: f64) {
-        let outcome = match self.time_next() {
-            Some(factor) => {
-                let t0 = Instant::now();
-                let outcome = self.unit.do_step(t, self.h_now);
-                self.do_step_ns += t0.elapsed().as_nanos() * factor;
-                outcome
+        match self.time_next() {
+            Some(factor) => self.measured_step(t, factor),
+            None => {
+                if let Err(e) = self.unit.do_step(t, self.h_now) {
+                    self.keep_pending(e);
+                }
+                self.steps += 1;
             }
-            None => self.unit.do_step(t, self.h_now),
-        };
+        }
+    }
+
+    /// [`UnitRt::timed_step`] with the clock read around `do_step`.
+    #[inline(never)]
+    fn measured_step(&mut self, t: f64, factor: u128) {
+        let t0 = Instant::now();
+        let outcome = self.unit.do_step(t, self.h_now);
+        self.do_step_ns += t0.elapsed().as_nanos() * factor;
         if let Err(e) = outcome {
-            self.pending = Some(e);
+            self.keep_pending(e);
         }
         self.steps += 1;
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn keep_pending(&mut self, e: UnitError) {
+        self.pending = Some(e);
     }
 
     /// The outcome of the step from `t` of unit `index`: a `Discard` from a unit that
@@ -331,7 +348,7 @@ pub(crate) struct Network {
 
 impl Network {
     /// Copies the outputs that drive unit `u` into its input buffers.
-    #[inline]
+    #[inline(always)]
     pub fn propagate_into(&mut self, u: usize) {
         for k in 0..self.units[u].in_real.len() {
             let c = &self.real_conns[self.units[u].in_real[k]];
