@@ -331,6 +331,30 @@ impl UnitRt {
     }
 }
 
+impl UnitRt {
+    /// [`Network::prepare_step`] for a unit with `step_multiple` > 1; true when it ended
+    /// the simulation before the end of this base step.
+    #[inline(never)]
+    fn prepare_multi_rate(&mut self, base_index: u64, t: f64, h: f64, stop: f64) -> bool {
+        if let Some(end) = self.ended {
+            self.active = false;
+            return t + h > end + slack(end, h);
+        }
+        self.base_end = t + h;
+        let k = u64::from(self.step_multiple);
+        self.active = base_index.is_multiple_of(k);
+        // Its nominal step unless the stop time comes sooner (by more than the rounding
+        // of the times): the same bits every step (see `run_fixed`).
+        let h_unit = h * k as f64;
+        self.h_now = if stop - t < h_unit {
+            super::step_control::step_to(t, stop, h_unit)
+        } else {
+            h_unit
+        };
+        false
+    }
+}
+
 /// Two times this close to `t` are the same point for a step of `h` (rounding).
 fn slack(t: f64, h: f64) -> f64 {
     1e-9 * h.abs() + super::step_control::time_slack(t)
@@ -385,30 +409,16 @@ impl Network {
     pub fn prepare_step(&mut self, base_index: u64, t: f64, h: f64, stop: f64) -> Option<usize> {
         for (index, rt) in self.units.iter_mut().enumerate() {
             // A failure left by a step that was rolled back is not this step's.
-            rt.pending = None;
-            // (No division for the usual single-rate unit: it costs more than the rest.)
+            if rt.pending.is_some() {
+                rt.pending = None;
+            }
+            // The usual single-rate unit inline; the multi-rate one's arithmetic out of
+            // line, so that the loop does not set it up for every base step.
             if rt.step_multiple == 1 {
                 rt.active = true;
                 rt.h_now = h;
-            } else {
-                if let Some(end) = rt.ended {
-                    rt.active = false;
-                    if t + h > end + slack(end, h) {
-                        return Some(index);
-                    }
-                    continue;
-                }
-                rt.base_end = t + h;
-                let k = u64::from(rt.step_multiple);
-                rt.active = base_index.is_multiple_of(k);
-                // Its nominal step unless the stop time comes sooner (by more than the
-                // rounding of the times): the same bits every step (see `run_fixed`).
-                let h_unit = h * k as f64;
-                rt.h_now = if stop - t < h_unit {
-                    super::step_control::step_to(t, stop, h_unit)
-                } else {
-                    h_unit
-                };
+            } else if rt.prepare_multi_rate(base_index, t, h, stop) {
+                return Some(index);
             }
         }
         None
