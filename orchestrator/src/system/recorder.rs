@@ -278,7 +278,9 @@ impl<'c> Recorder<'c> {
     }
 
     /// A step from `t - h` to `t` was completed (and accepted); `last` when it reached
-    /// the stop time.
+    /// the stop time. Whether anything is due is decided inline (every step); the
+    /// recording itself is out of line.
+    #[inline]
     pub fn step_complete(
         &mut self,
         net: &mut Network,
@@ -311,8 +313,22 @@ impl<'c> Recorder<'c> {
             }
         };
         if due || self.bonds_every_step {
-            self.record_bonds(bonds, t)?;
+            self.record_step(net, bonds, t, due)
+        } else {
+            Ok(())
         }
+    }
+
+    /// The bonds' row of a completed step, and the variables' row when `due`.
+    #[inline(never)]
+    fn record_step(
+        &mut self,
+        net: &mut Network,
+        bonds: &BondBook,
+        t: f64,
+        due: bool,
+    ) -> Result<(), Halt> {
+        self.record_bonds(bonds, t)?;
         if due {
             self.record_row(net, bonds, t)?;
         }
