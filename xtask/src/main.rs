@@ -6,10 +6,12 @@
 //! - `truck`, `semitrailer`, `case-studies`: the main job, one case study or both
 //!   (co-simulate, rank, reduce, compare, write the reports into `target/`);
 //! - `bench`, `bench-master`: the truck's real-time factor; the master's cost per FMU-step
-//!   against a bare C loop and fmpy ([`bench_master`]).
+//!   against a bare C loop and fmpy ([`bench_master`]);
+//! - `bench-reduce`: every reduced model against its full model ([`bench_reduce`]).
 
 mod bench_layer;
 mod bench_master;
+mod bench_reduce;
 mod semitrailer;
 mod unification;
 
@@ -315,12 +317,17 @@ fn proper_binary(root: &Path) -> Result<PathBuf> {
     Ok(target_dir(root).join("release").join("proper"))
 }
 
+/// The class VI truck's system file, relative to the repository's root.
+const TRUCK_SYSTEM: &str = "systems/class6-truck/system.toml";
+/// The truck's MORA threshold (%): the paper's.
+const TRUCK_KEEP: &str = "99.22";
+
 /// The main job: the class VI truck co-simulated, ranked, reduced, compared, reported.
 fn truck() -> Result<()> {
     let root = workspace_root();
     fmus()?;
     let proper = proper_binary(&root)?;
-    let system = root.join("systems/class6-truck/system.toml");
+    let system = root.join(TRUCK_SYSTEM);
     let out = target_dir(&root).join("class6-truck");
     let full = out.join("full");
     run(Command::new(&proper)
@@ -354,7 +361,7 @@ fn truck() -> Result<()> {
         run(Command::new(&proper)
             .arg("reduce")
             .arg(&system)
-            .args(["--keep", "99.22", "--tune", "--expect-kept"])
+            .args(["--keep", TRUCK_KEEP, "--tune", "--expect-kept"])
             .arg(root.join("systems/class6-truck/paper-kept.txt"))
             .args(extra)
             .arg("--out")
@@ -461,6 +468,8 @@ const USAGE: &str = "usage:
   cargo xtask bench    truck real-time factor and activity-bookkeeping cost, measured side by side
   cargo xtask bench-layer   per-step cost of the Drivetrain and VehiclePitch on the energy layer vs the hand-written units, side by side
   cargo xtask bench-master [--without-fmpy] [--baseline PROPER]  ns per FMU-step on chains of 1, 4, 16 C FMUs (Wide, Feedthrough): proper run, a bare C loop and fmpy side by side
+  cargo xtask bench-reduce [--quick] [--only truck|semitrailer|random] [--set LABEL]... [--seed N] [--rounds N] [--no-callgrind] [--proper PATH] [--out DIR]
+                       each reduced model against its full model: truck --keep 99.22/99.9/95, semi-trailer (a)-(c), MORA, --auto, 20 random valid sets per energy-layer unit; at the file's and the tuned settings -> target/bench-reduce/table.{md,json}
   cargo xtask kernels  rewrite the compiled kernels (models/{drivetrain,vehicle-pitch}/src/kernels/) after a structure change, and check them
   cargo xtask golden   rewrite tests/golden/class6-truck.json (the truck's headline numbers) after a deliberate physics change
   cargo xtask fmus     build and package every model into target/fmus/
@@ -496,6 +505,19 @@ fn main() -> Result<()> {
             let proper = proper_binary(&root)?;
             let target = target_dir(&root);
             bench_layer::bench_layer(&root, &target, &proper)
+        }
+        Some("bench-reduce") => {
+            let opts = bench_reduce::Options::parse(&args[1..])?;
+            let root = workspace_root();
+            let target = target_dir(&root);
+            let proper = match opts.proper() {
+                Some(p) => p.to_path_buf(),
+                None => {
+                    fmus()?;
+                    proper_binary(&root)?
+                }
+            };
+            bench_reduce::bench_reduce(&root, &target, &proper, opts)
         }
         Some("golden") => golden(),
         Some("kernels") => kernels(),

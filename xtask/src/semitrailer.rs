@@ -32,9 +32,35 @@ const AUTO_TARGETS: [&str; 2] = [
     "Vehicle.yaw_rate:nrms<2%",
 ];
 
+/// The case study's system file, relative to the repository's root.
+pub const SYSTEM: &str = "systems/tractor-semitrailer/system.toml";
+
+/// The case study's reductions, in order: each label (`a`, `b`, `c`, `mora`, `auto`) with
+/// the `proper reduce` arguments that select its removal set (shared with `cargo xtask
+/// bench-reduce`).
+pub fn reductions() -> Vec<(String, Vec<String>)> {
+    let mut out = Vec::new();
+    let mut patterns: Vec<String> = Vec::new();
+    for (label, added) in REDUCTIONS {
+        patterns.extend(added.iter().map(|p| p.to_string()));
+        let args = patterns
+            .iter()
+            .flat_map(|p| ["--remove".to_string(), p.clone()])
+            .collect();
+        out.push((label.to_string(), args));
+    }
+    out.push(("mora".into(), vec!["--keep".into(), "99.22".into()]));
+    let mut auto = vec!["--auto".to_string()];
+    for t in AUTO_TARGETS {
+        auto.extend(["--target".to_string(), t.to_string()]);
+    }
+    out.push(("auto".into(), auto));
+    out
+}
+
 /// Runs the case study into `out` with the `proper` binary `proper`.
 pub fn semitrailer(root: &Path, proper: &Path, out: &Path) -> Result<()> {
-    let system = root.join("systems/tractor-semitrailer/system.toml");
+    let system = root.join(SYSTEM);
     let full = out.join("full");
     let proper_cmd = || {
         let mut c = Command::new(proper);
@@ -71,44 +97,18 @@ pub fn semitrailer(root: &Path, proper: &Path, out: &Path) -> Result<()> {
             .arg(out.join("activity")),
     )?;
     let mut compared = Vec::new();
-    let mut patterns = Vec::new();
-    for (label, added) in REDUCTIONS {
-        patterns.extend_from_slice(added);
+    for (label, args) in reductions() {
         let dir = out.join(format!("reduced-{label}"));
-        let mut reduce = proper_cmd();
-        reduce.arg("reduce").arg(&system);
-        for p in &patterns {
-            reduce.args(["--remove", p]);
-        }
         super::run(
-            reduce
+            proper_cmd()
+                .arg("reduce")
+                .arg(&system)
+                .args(&args)
                 .args(["--no-step-search", "--quiet", "--out"])
                 .arg(&dir),
         )?;
-        compared.push((label.to_string(), dir));
+        compared.push((label, dir));
     }
-    let mora = out.join("reduced-mora");
-    super::run(
-        proper_cmd()
-            .arg("reduce")
-            .arg(&system)
-            .args(["--keep", "99.22", "--no-step-search", "--quiet"])
-            .arg("--out")
-            .arg(&mora),
-    )?;
-    compared.push(("mora".into(), mora));
-    let auto = out.join("reduced-auto");
-    let mut search = proper_cmd();
-    search.arg("reduce").arg(&system).arg("--auto");
-    for t in AUTO_TARGETS {
-        search.args(["--target", t]);
-    }
-    super::run(
-        search
-            .args(["--no-step-search", "--quiet", "--out"])
-            .arg(&auto),
-    )?;
-    compared.push(("auto".into(), auto));
     let mut compare = proper_cmd();
     compare.arg("compare").arg(&system);
     for (label, dir) in &compared {
