@@ -34,12 +34,13 @@ const MAX_DRAWS: usize = 400;
 /// Simulated seconds callgrind runs (the first part of each run; `--quick`: 2 s).
 const CALLGRIND_STOP: f64 = 10.0;
 
-const USAGE: &str = "cargo xtask bench-reduce [--quick] [--only truck|semitrailer|random] [--set LABEL]... [--seed N] [--rounds N] [--no-callgrind] [--proper PATH] [--out DIR]";
+const USAGE: &str = "cargo xtask bench-reduce [--quick] [--only truck|semitrailer|random] [--set LABEL]... [--seed N] [--rounds N] [--no-tune] [--no-callgrind] [--proper PATH] [--out DIR]";
 
 /// What to run.
 #[derive(Debug, Clone)]
 pub(crate) struct Options {
     quick: bool,
+    tune: bool,
     only: Option<String>,
     sets: Vec<String>,
     seed: u64,
@@ -53,6 +54,7 @@ impl Options {
     pub(crate) fn parse(args: &[String]) -> Result<Options> {
         let mut o = Options {
             quick: false,
+            tune: true,
             only: None,
             sets: Vec::new(),
             seed: DEFAULT_SEED,
@@ -71,6 +73,7 @@ impl Options {
             match a.as_str() {
                 "--quick" => o.quick = true,
                 "--no-callgrind" => o.callgrind = false,
+                "--no-tune" => o.tune = false,
                 "--only" => {
                     let v = value("truck, semitrailer or random")?;
                     if !["truck", "semitrailer", "random"].contains(&v.as_str()) {
@@ -96,6 +99,9 @@ impl Options {
                 "--out" => o.out = Some(PathBuf::from(value("a folder")?)),
                 _ => bail!("unknown argument {a}; usage: {USAGE}"),
             }
+        }
+        if o.quick {
+            o.tune = false;
         }
         if o.rounds == 0 {
             o.rounds = if o.quick { 2 } else { 5 };
@@ -183,7 +189,12 @@ impl Ctx {
             .args(["--no-step-search", "--timing-rounds", "1", "--quiet"])
             .args(["--force", "--out"])
             .arg(dir);
-        let what = format!("reduce {} {:?}\n{}", system.display(), set.args, file(system)?);
+        let what = format!(
+            "reduce {} {:?}\n{}",
+            system.display(),
+            set.args,
+            file(system)?
+        );
         if self.cached(dir, &what, &mut cmd)? {
             println!("built {} ({})", dir.display(), set.args.join(" "));
         }
@@ -206,12 +217,7 @@ impl Ctx {
 
     /// `proper compare` of `base` with every `(label, system)`, alternating rounds: per
     /// system (base first) its wall time (s), real-time factor and step.
-    fn compare(
-        &self,
-        base: &Path,
-        others: &[(String, PathBuf)],
-        dir: &Path,
-    ) -> Result<Vec<Timed>> {
+    fn compare(&self, base: &Path, others: &[(String, PathBuf)], dir: &Path) -> Result<Vec<Timed>> {
         let mut cmd = self.proper();
         cmd.arg("compare").arg(base);
         for (label, system) in others {
@@ -377,7 +383,8 @@ impl Row {
     }
 
     fn json(&self) -> Value {
-        let side = |t: &Timed| json!({"wall_s": t.wall_s, "real_time_factor": t.rtf, "step": t.step});
+        let side =
+            |t: &Timed| json!({"wall_s": t.wall_s, "real_time_factor": t.rtf, "step": t.step});
         json!({
             "system": self.system,
             "set": self.set,
@@ -412,6 +419,9 @@ fn tuned_summary(dir: &Path) -> Result<String> {
     ))
 }
 
+/// One setting of a bench: what it is, the full system file, each set's (label, file).
+type Settings = (&'static str, PathBuf, Vec<(String, PathBuf)>);
+
 /// Times every set of `bench` against its full system at both settings; the rows.
 fn bench_system(ctx: &Ctx, bench: &Bench) -> Result<Vec<Row>> {
     let dir = ctx.out.join(&bench.name);
@@ -423,7 +433,7 @@ fn bench_system(ctx: &Ctx, bench: &Bench) -> Result<Vec<Row>> {
         built.push((set.label.clone(), set_dir, removed));
     }
     let mut rows = Vec::new();
-    let mut settings: Vec<(&'static str, PathBuf, Vec<(String, PathBuf)>)> = vec![(
+    let mut settings: Vec<Settings> = vec![(
         "file's scheme and step",
         bench.system.clone(),
         built
@@ -432,13 +442,16 @@ fn bench_system(ctx: &Ctx, bench: &Bench) -> Result<Vec<Row>> {
             .collect(),
     )];
     let mut tuned_labels = BTreeMap::new();
-    if !ctx.opts.quick {
+    if ctx.opts.tune {
         let full = ctx.tune(&bench.system, &dir.join("tune-full"))?;
         let full_summary = tuned_summary(&dir.join("tune-full"))?;
         let mut others = Vec::new();
         for (label, set_dir, _) in &built {
             let tune_dir = set_dir.join("tune");
-            others.push((label.clone(), ctx.tune(&set_dir.join("system.toml"), &tune_dir)?));
+            others.push((
+                label.clone(),
+                ctx.tune(&set_dir.join("system.toml"), &tune_dir)?,
+            ));
             tuned_labels.insert(
                 label.clone(),
                 (full_summary.clone(), tuned_summary(&tune_dir)?),
@@ -449,7 +462,9 @@ fn bench_system(ctx: &Ctx, bench: &Bench) -> Result<Vec<Row>> {
     for (k, (what, base, others)) in settings.iter().enumerate() {
         let timed = ctx.compare(base, others, &dir.join(format!("compare-{k}")))?;
         let full_ir = if ctx.opts.callgrind {
-            Some(per_step(&ctx.callgrind(base, &dir.join(format!("callgrind-{k}-full")))?))
+            Some(per_step(
+                &ctx.callgrind(base, &dir.join(format!("callgrind-{k}-full")))?,
+            ))
         } else {
             None
         };
@@ -583,7 +598,10 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
         while sets.len() < RANDOM_SETS {
             draws += 1;
             if draws > MAX_DRAWS {
-                bail!("{unit}: only {} valid sets in {MAX_DRAWS} draws", sets.len());
+                bail!(
+                    "{unit}: only {} valid sets in {MAX_DRAWS} draws",
+                    sets.len()
+                );
             }
             let size = 1 + rng.below(RANDOM_MAX.min(elements.len()));
             let mut pool = elements.clone();
@@ -614,7 +632,9 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
                 let _ = std::fs::remove_file(set_dir.join("bench-stamp.txt"));
             }
         }
-        println!("{unit} in {name}: {RANDOM_SETS} valid random sets, {refused} refused and redrawn");
+        println!(
+            "{unit} in {name}: {RANDOM_SETS} valid random sets, {refused} refused and redrawn"
+        );
         out.push(Bench {
             name: format!("random-{unit}"),
             system: system.to_path_buf(),
@@ -627,7 +647,10 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
 /// The bench; prints the table and writes `table.md` and `table.json` into the output
 /// folder (default `target/bench-reduce`).
 pub(crate) fn bench_reduce(root: &Path, target: &Path, proper: &Path, opts: Options) -> Result<()> {
-    let out = opts.out.clone().unwrap_or_else(|| target.join("bench-reduce"));
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| target.join("bench-reduce"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut inputs = vec![modified(proper)];
     if let Ok(dir) = std::fs::read_dir(target.join("fmus")) {
@@ -698,6 +721,7 @@ pub(crate) fn bench_reduce(root: &Path, target: &Path, proper: &Path, opts: Opti
         "seed": ctx.opts.seed,
         "rounds": ctx.opts.rounds,
         "quick": ctx.opts.quick,
+        "tuned": ctx.opts.tune,
         "callgrind_stop_s": ctx.opts.callgrind.then_some(if ctx.opts.quick { 2.0 } else { CALLGRIND_STOP }),
         "rows": rows.iter().map(Row::json).collect::<Vec<_>>(),
     });
@@ -769,6 +793,79 @@ mod tests {
         let e = Options::parse(&args(&["--rounds", "0"])).unwrap_err();
         assert!(e.to_string().contains("at least 1"), "{e}");
         let e = Options::parse(&args(&["--only", "bus"])).unwrap_err();
-        assert!(e.to_string().contains("truck, semitrailer or random"), "{e}");
+        assert!(
+            e.to_string().contains("truck, semitrailer or random"),
+            "{e}"
+        );
+    }
+
+    /// The smallest meaningful bench (`cargo xtask bench-reduce --only truck --set 99.22
+    /// --quick --rounds 1 --no-callgrind`): the reduced truck is built and timed against
+    /// the full one, and the table and its JSON carry the row with numbers. Needs
+    /// `cargo xtask fmus` and a built `proper` (release, else debug).
+    #[test]
+    fn quick_truck_bench_writes_the_row_with_its_times_and_speedup() {
+        let root = crate::workspace_root();
+        let target = crate::target_dir(&root);
+        let proper = ["release", "debug"]
+            .map(|p| target.join(p).join("proper"))
+            .into_iter()
+            .find(|p| p.is_file());
+        let Some(proper) = proper.filter(|_| target.join("fmus/VehiclePitch.fmu").is_file()) else {
+            let why = "bench-reduce test: needs target/fmus (cargo xtask fmus) and target/{release,debug}/proper";
+            if std::env::var_os("PROPER_STRICT").is_some() {
+                panic!("{why}");
+            }
+            eprintln!("skipped: {why}");
+            return;
+        };
+        let out = std::env::temp_dir().join(format!("proper-bench-reduce-{}", std::process::id()));
+        let args: Vec<String> = [
+            "--quick",
+            "--only",
+            "truck",
+            "--set",
+            "99.22",
+            "--rounds",
+            "1",
+            "--no-callgrind",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect();
+        let opts = Options::parse(&args).unwrap();
+        bench_reduce(&root, &target, &proper, opts).unwrap();
+        let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+        let row = md
+            .lines()
+            .find(|l| l.starts_with("| truck | 99.22 |"))
+            .unwrap_or_else(|| panic!("no truck 99.22 row in\n{md}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        assert_eq!(cells.len(), 10, "{row}");
+        let removed: usize = cells[3].parse().unwrap();
+        assert!(removed > 0, "{row}");
+        assert_eq!(cells[4], "file's scheme and step", "{row}");
+        let speedup: f64 = cells[7].trim_end_matches('x').parse().unwrap();
+        assert!(speedup.is_finite() && speedup > 0.0, "{row}");
+        let wall: f64 = cells[5].split(' ').next().unwrap().parse().unwrap();
+        assert!(wall > 0.0, "{row}");
+        let json = read_json(&out.join("table.json")).unwrap();
+        let rows = json["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 1, "{json}");
+        let r = &rows[0];
+        assert_eq!(
+            (r["system"].as_str(), r["set"].as_str()),
+            (Some("truck"), Some("99.22"))
+        );
+        let ratio = r["speedup"].as_f64().unwrap();
+        let (f, red) = (
+            r["full"]["wall_s"].as_f64().unwrap(),
+            r["reduced"]["wall_s"].as_f64().unwrap(),
+        );
+        assert!((ratio - f / red).abs() < 1e-12 * ratio, "{r}");
+        assert_eq!(r["full"]["step"].as_f64(), Some(1e-3), "{r}");
+        let _ = std::fs::remove_dir_all(&out);
     }
 }

@@ -468,7 +468,7 @@ const USAGE: &str = "usage:
   cargo xtask bench    truck real-time factor and activity-bookkeeping cost, measured side by side
   cargo xtask bench-layer   per-step cost of the Drivetrain and VehiclePitch on the energy layer vs the hand-written units, side by side
   cargo xtask bench-master [--without-fmpy] [--baseline PROPER]  ns per FMU-step on chains of 1, 4, 16 C FMUs (Wide, Feedthrough): proper run, a bare C loop and fmpy side by side
-  cargo xtask bench-reduce [--quick] [--only truck|semitrailer|random] [--set LABEL]... [--seed N] [--rounds N] [--no-callgrind] [--proper PATH] [--out DIR]
+  cargo xtask bench-reduce [--quick] [--only truck|semitrailer|random] [--set LABEL]... [--seed N] [--rounds N] [--no-tune] [--no-callgrind] [--proper PATH] [--out DIR]
                        each reduced model against its full model: truck --keep 99.22/99.9/95, semi-trailer (a)-(c), MORA, --auto, 20 random valid sets per energy-layer unit; at the file's and the tuned settings -> target/bench-reduce/table.{md,json}
   cargo xtask kernels  rewrite the compiled kernels (models/{drivetrain,vehicle-pitch}/src/kernels/) after a structure change, and check them
   cargo xtask golden   rewrite tests/golden/class6-truck.json (the truck's headline numbers) after a deliberate physics change
