@@ -595,6 +595,7 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
         let dir = ctx.out.join(format!("random-{unit}"));
         let mut sets = Vec::new();
         let (mut draws, mut refused) = (0, 0);
+        let mut failed: Vec<String> = Vec::new();
         while sets.len() < RANDOM_SETS {
             draws += 1;
             if draws > MAX_DRAWS {
@@ -618,12 +619,18 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
                     .collect(),
             };
             let set_dir = dir.join(format!("set-{}", set.label));
+            // Refused by the static check (reported per unit by `proper reduce`): redrawn.
+            // A set the check accepts whose reduction fails (simulation error) is redrawn
+            // too, since it cannot be timed, but counted and shown apart.
             let valid = match ctx.reduce(system, &set_dir, &set) {
                 Ok(report) => report["units"].as_array().is_some_and(|u| {
                     u.iter()
                         .all(|u| u["refused"].as_array().is_none_or(Vec::is_empty))
                 }),
-                Err(_) => false,
+                Err(e) => {
+                    failed.push(format!("{}: {e:#}", chosen.join(" ")));
+                    false
+                }
             };
             if valid {
                 sets.push(set);
@@ -632,8 +639,17 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
                 let _ = std::fs::remove_file(set_dir.join("bench-stamp.txt"));
             }
         }
+        if !failed.is_empty() {
+            println!(
+                "{unit}: {} sets the check accepted failed to reduce (redrawn), first: {}",
+                failed.len(),
+                failed[0]
+            );
+        }
         println!(
-            "{unit} in {name}: {RANDOM_SETS} valid random sets, {refused} refused and redrawn"
+            "{unit} in {name}: {RANDOM_SETS} valid random sets, {refused} redrawn ({} refused, {} failed)",
+            refused - failed.len(),
+            failed.len()
         );
         out.push(Bench {
             name: format!("random-{unit}"),
