@@ -524,9 +524,8 @@ fn layer_units(ctx: &Ctx, system: &Path) -> Result<Vec<(String, Vec<String>)>> {
         bail!("proper activity {} failed", system.display());
     }
     let ranking: Value = serde_json::from_slice(&out.stdout).context("proper activity --json")?;
-    let elements = ranking["elements"]
+    let elements = ranking
         .as_array()
-        .or_else(|| ranking["ranking"]["elements"].as_array())
         .context("proper activity --json printed no elements")?;
     let spec = file(system)?;
     let mut units: BTreeMap<String, Vec<String>> = BTreeMap::new();
