@@ -611,7 +611,9 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
             }
             chosen.sort();
             let set = Set {
-                label: format!("{}", sets.len() + 1),
+                // The draw's number: a refused draw keeps its folder (and its stamp), so a
+                // second bench with the same seed finds every draw built.
+                label: draws.to_string(),
                 args: chosen
                     .iter()
                     .flat_map(|e| ["--remove".to_string(), e.clone()])
@@ -635,7 +637,6 @@ fn random_sets(ctx: &Ctx, name: &str, system: &Path, rng: &mut Rng) -> Result<Ve
                 sets.push(set);
             } else {
                 refused += 1;
-                let _ = std::fs::remove_file(set_dir.join("bench-stamp.txt"));
             }
         }
         if !failed.is_empty() {
@@ -766,7 +767,7 @@ fn markdown(ctx: &Ctx, rows: &[Row]) -> String {
     }
     if ctx.opts.runs("random") {
         s.push_str(&format!(
-            "Random sets: seed {}, {RANDOM_SETS} valid sets of 1-{RANDOM_MAX} elements per energy-layer unit.\n",
+            "Random sets: seed {}, {RANDOM_SETS} valid sets of 1-{RANDOM_MAX} elements per energy-layer unit (set = the draw's number; refused draws are left out).\n",
             ctx.opts.seed
         ));
     }
@@ -775,6 +776,25 @@ fn markdown(ctx: &Ctx, rows: &[Row]) -> String {
         s.push_str(&r.markdown());
         s.push('\n');
     }
+    // The random sets in one line per unit and setting: the spread of the speed-ups.
+    let mut spread: BTreeMap<(String, &str), Vec<f64>> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.system.starts_with("random-")) {
+        spread
+            .entry((r.system.clone(), r.settings))
+            .or_default()
+            .push(r.speedup());
+    }
+    for ((system, settings), mut v) in spread {
+        v.sort_by(f64::total_cmp);
+        s.push_str(&format!(
+            "\n{system} at {settings}: speed-up {:.2}x (slowest set) / {:.2}x (median) / {:.2}x (fastest) over {} sets.",
+            v[0],
+            v[v.len() / 2],
+            v[v.len() - 1],
+            v.len()
+        ));
+    }
+    s.push('\n');
     s
 }
 
