@@ -1,4 +1,4 @@
-//! Compiles the C fixture FMUs (`c/wide.c`, `c/faulty.c`, `c/feedthrough.c`, all on `c/fmi2.h`) into shared libraries (with the C compiler the `cc` crate
+//! Compiles the C fixture FMUs (`c/wide.c`, `c/faulty.c`, `c/feedthrough.c`, all on `c/fmi2.h`; Wide and Feedthrough take their unsupported calls from `c/unsupported.h`) into shared libraries (with the C compiler the `cc` crate
 //! finds) into OUT_DIR; `src/lib.rs` embeds them.
 
 use std::path::PathBuf;
@@ -6,6 +6,7 @@ use std::path::PathBuf;
 fn main() {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     println!("cargo:rerun-if-changed=c/fmi2.h");
+    println!("cargo:rerun-if-changed=c/unsupported.h");
     for name in ["wide", "faulty", "feedthrough"] {
         let source = format!("c/{name}.c");
         println!("cargo:rerun-if-changed={source}");
